@@ -1,0 +1,50 @@
+"""Exceptions of blf-pin: one base class, one subclass per kind of failure.
+
+The command line maps them to exit codes (DESIGN.md section 4): `ScenarioError` and
+`ModelError` are the user's input (exit 2), `ConstraintBreach` and `SimulationError` are a
+run that failed (exit 1). Nothing in the package prints; messages are one line.
+"""
+
+from __future__ import annotations
+
+
+class BlfError(Exception):
+    """Base class of every error blf-pin raises on purpose."""
+
+
+class ScenarioError(BlfError):
+    """A scenario file or value is invalid: the message names file, key and value."""
+
+    def __init__(self, message: str, *, file: str | None = None, key: str | None = None):
+        self.file = file
+        self.key = key
+        where = ": ".join(part for part in (file, key) if part)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class ModelError(BlfError):
+    """A robot model cannot be built or used (missing URDF, unsupported joint, ...)."""
+
+
+class SimulationError(BlfError):
+    """A run stopped early: a state or torque stopped being finite."""
+
+    def __init__(self, message: str, *, t: float, step: int):
+        self.t = t
+        self.step = step
+        super().__init__(message)
+
+
+class ConstraintBreach(SimulationError):
+    """|e1_j| >= k_q,j at a control step: the barrier's bound was breached in discrete time."""
+
+    def __init__(self, *, t: float, step: int, joint: str, e1: float, k_q: float):
+        self.joint = joint
+        self.e1 = e1
+        self.k_q = k_q
+        super().__init__(
+            f"constraint breached at t = {t:.6g} s (step {step}): joint {joint} has "
+            f"|e1| = {abs(e1):.6g} >= k_q = {k_q:.6g} (by {abs(e1) - k_q:.3g})",
+            t=t,
+            step=step,
+        )
