@@ -1,0 +1,170 @@
+"""Robot dynamics from a URDF through Pinocchio: the only module that imports pinocchio.
+
+Plant (paper eq. 14/16):  M0(q) q'' + C0(q, q') q' + G0(q) = tau + f.
+
+`RobotModel` wraps a Pinocchio model and its data and exposes M0, C0, G0, inverse dynamics
+(RNEA) and forward dynamics (ABA) for fixed-base arms whose joints are all 1-DoF (revolute
+or prismatic), so that q and q' have the same length n.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ModelError
+
+_ONE_DOF = ("JointModelR", "JointModelP", "JointModelRevolute", "JointModelPrismatic")
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """Static facts of one actuated joint, from the URDF."""
+
+    name: str
+    kind: str  # "revolute" or "prismatic"
+    lower: float  # [rad] or [m]; -inf when the URDF gives no limit
+    upper: float  # [rad] or [m]; +inf when the URDF gives no limit
+    effort: float  # [N m] or [N]; inf when the URDF gives none
+    velocity: float  # [rad/s] or [m/s]; inf when the URDF gives none
+
+
+class RobotModel:
+    """Pinocchio model and data of an n-joint fixed-base arm.
+
+    Every method takes and returns numpy arrays of length n (or n x n) in [SI] units.
+    The arrays returned by the hot-loop methods (`inverse_dynamics`, `forward_dynamics`,
+    `coriolis_matrix`) may be views into Pinocchio's data: copy them to keep them.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        visual_model: pin.GeometryModel | None = None,
+        collision_model: pin.GeometryModel | None = None,
+        *,
+        source: str = "",
+        package_dirs: Sequence[str] = (),
+    ) -> None:
+        for joint in list(model.joints)[1:]:
+            if joint.nq != 1 or joint.nv != 1:
+                name = model.names[joint.id]
+                raise ModelError(
+                    f"{source or model.name}: joint '{name}' ({joint.shortname()}) has "
+                    f"nq = {joint.nq}, nv = {joint.nv}; blf-pin supports 1-DoF revolute and "
+                    "prismatic joints only (lock it or change it in the URDF)"
+                )
+        if model.nv == 0:
+            raise ModelError(f"{source or model.name}: the model has no actuated joint")
+        self.model = model
+        self.data = model.createData()
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.source = source
+        self.package_dirs = tuple(package_dirs)
+        self.n: int = model.nv
+        self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
+        self._zero = np.zeros(self.n)
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        *,
+        package_dirs: Sequence[str | Path] = (),
+        gravity: Sequence[float] | None = None,
+    ) -> RobotModel:
+        """Build the model, its visual and collision geometry from a URDF file."""
+        path = Path(path)
+        if not path.is_file():
+            raise ModelError(f"URDF file not found: {path}")
+        dirs = [str(p) for p in package_dirs]
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as error:
+            first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+            raise ModelError(f"{path}: Pinocchio cannot parse this URDF: {first}") from error
+        visual = collision = None
+        try:
+            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=dirs)
+            collision = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs)
+        except (RuntimeError, ValueError):
+            # Geometry only serves the viewer; dynamics do not need it. The viewer reports
+            # the missing meshes when it is asked to show them.
+            visual = collision = None
+        if gravity is not None:
+            model.gravity.linear = np.asarray(gravity, dtype=float)
+        return cls(model, visual, collision, source=str(path), package_dirs=dirs)
+
+    def _joint_info(self, j: int) -> JointInfo:
+        m = self.model
+        joint = m.joints[j]
+        kind = "prismatic" if "P" in joint.shortname().replace("JointModel", "")[:1] else "revolute"
+        iq, iv = joint.idx_q, joint.idx_v
+
+        def finite_or(value: float, default: float) -> float:
+            # Pinocchio stores "no limit" as +-max double.
+            return default if not np.isfinite(value) or abs(value) >= 1e300 else float(value)
+
+        return JointInfo(
+            name=m.names[j],
+            kind=kind,
+            lower=finite_or(m.lowerPositionLimit[iq], -np.inf),
+            upper=finite_or(m.upperPositionLimit[iq], np.inf),
+            effort=finite_or(m.effortLimit[iv], np.inf) or np.inf,
+            velocity=finite_or(m.velocityLimit[iv], np.inf) or np.inf,
+        )
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def name(self) -> str:
+        return self.model.name
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j.name for j in self.joints)
+
+    def neutral(self) -> np.ndarray:
+        """Neutral configuration [rad or m] (zeros for revolute and prismatic joints)."""
+        return np.array(pin.neutral(self.model))
+
+    # ----------------------------------------------------------------- dynamics
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M0(q) [kg m^2], symmetric (CRBA fills the upper triangle only)."""
+        upper = pin.crba(self.model, self.data, q)
+        return np.triu(upper) + np.triu(upper, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """C0(q, q') [N m s] with M0' - 2 C0 skew-symmetric (Pinocchio's factorisation)."""
+        return pin.computeCoriolisMatrix(self.model, self.data, q, dq)
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """G0(q) [N m]."""
+        return pin.computeGeneralizedGravity(self.model, self.data, q)
+
+    def nonlinear_effects(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """C0(q, q') q' + G0(q) [N m]."""
+        return pin.nonLinearEffects(self.model, self.data, q, dq)
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """RNEA: M0(q) q'' + C0(q, q') q' + G0(q) [N m]."""
+        return pin.rnea(self.model, self.data, q, dq, ddq)
+
+    def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """ABA: q'' = M0(q)^-1 (tau - C0(q, q') q' - G0(q)) [rad/s^2]."""
+        return pin.aba(self.model, self.data, q, dq, tau)
+
+    def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Generalised momentum M0(q) q' [N m s]."""
+        return pin.rnea(self.model, self.data, q, self._zero, dq) - pin.computeGeneralizedGravity(
+            self.model, self.data, q
+        )
+
+    def min_inertia_eigenvalue(self, q: np.ndarray) -> float:
+        """lambda_min(M0(q)) [kg m^2], for the sampled-data gain check."""
+        return float(np.linalg.eigvalsh(self.mass_matrix(q))[0])
