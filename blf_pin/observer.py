@@ -1,0 +1,58 @@
+"""Disturbance observers: estimate the unknown torque f of M0 q'' + C0 q' + G0 = tau + f.
+
+Pure numpy. An observer gets the robot model (anything with `momentum` and
+`nonlinear_effects`), is reset at the initial state, gives its estimate f_hat at the state of
+each control step and then advances its own state over the step with the torque held.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+
+class Dynamics(Protocol):
+    def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+    def nonlinear_effects(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+
+
+class Observer(Protocol):
+    """What the simulator needs of an observer."""
+
+    def reset(self, model: Dynamics, q0: np.ndarray, dq0: np.ndarray) -> None: ...
+    def estimate(self, model: Dynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+    def advance(self, tau: np.ndarray, dt: float) -> None: ...
+
+
+class NonlinearObserver:
+    """The paper's observer (eq. 30), kf diagonal [1/s]:
+
+        f_hat  = delta + kf M0(q) q'
+        delta' = -kf delta - kf (tau - C0 q' - G0 + kf M0(q) q'),   delta(0) = -kf M0(q0) q'0
+
+    Its proof (eq. 35) treats M0 as constant; with configuration-dependent M0 the estimate
+    carries a bias driven by M0' q'. Over one step of length dt, with tau, q and q' held,
+    delta is advanced exactly (exponential integrator), which is stable for any kf dt.
+    """
+
+    def __init__(self, kf: np.ndarray) -> None:
+        self.kf = np.asarray(kf, dtype=float)
+        self.delta = np.zeros_like(self.kf)
+        self._w_base = np.zeros_like(self.kf)  # kf M0 q' - C0 q' - G0 at the last estimate
+
+    def reset(self, model: Dynamics, q0: np.ndarray, dq0: np.ndarray) -> None:
+        self.delta = -self.kf * model.momentum(q0, dq0)
+
+    def estimate(self, model: Dynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        kf_p = self.kf * model.momentum(q, dq)
+        self._w_base = kf_p - model.nonlinear_effects(q, dq)
+        return self.delta + kf_p
+
+    def advance(self, tau: np.ndarray, dt: float) -> None:
+        # delta' = -kf delta - kf w,  w = tau - C0 q' - G0 + kf M0 q' held over the step
+        decay = np.exp(-self.kf * dt)
+        self.delta = decay * self.delta - (1.0 - decay) * (tau + self._w_base)
+
+
+OBSERVERS = {"nonlinear": NonlinearObserver}

@@ -1,0 +1,88 @@
+"""Time signals with analytic derivatives: references x_d(t), envelopes k_c(t), disturbances.
+
+Every signal is per joint  s(t) = offset + amplitude * sin(frequency * t + phase), so
+
+    s'  =  amplitude * frequency   * cos(frequency * t + phase)
+    s'' = -amplitude * frequency^2 * sin(frequency * t + phase)
+
+A constant is a sinusoid of zero amplitude; an infinite offset is "unconstrained" (its
+derivatives are 0). Signals depend on time only, so the simulator samples them on the
+whole time grid at once, outside the control loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Samples(NamedTuple):
+    """A signal and its first two derivatives on a time grid, each of shape (len(t), n)."""
+
+    value: np.ndarray
+    d1: np.ndarray
+    d2: np.ndarray
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """offset + amplitude * sin(frequency * t + phase), per joint (arrays of length n).
+
+    offset [unit], amplitude [unit], frequency [rad/s], phase [rad].
+    """
+
+    offset: np.ndarray
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+
+    def __post_init__(self) -> None:
+        arrays = [np.atleast_1d(np.asarray(a, dtype=float)) for a in
+                  (self.offset, self.amplitude, self.frequency, self.phase)]
+        n = max(a.size for a in arrays)
+        for field, a in zip(("offset", "amplitude", "frequency", "phase"), arrays):
+            if a.size not in (1, n) or a.ndim != 1:
+                raise ValueError(f"{field} has shape {a.shape}, expected ({n},) or a scalar")
+            a = np.broadcast_to(a, (n,)).copy()
+            a.setflags(write=False)
+            object.__setattr__(self, field, a)
+        if not (np.all(np.isfinite(self.amplitude)) and np.all(np.isfinite(self.frequency))
+                and np.all(np.isfinite(self.phase))):
+            raise ValueError("amplitude, frequency and phase must be finite")
+        if np.any(np.isnan(self.offset)):
+            raise ValueError("offset must not be NaN")
+
+    @classmethod
+    def constant(cls, value: np.ndarray | float, n: int | None = None) -> Sinusoid:
+        v = np.atleast_1d(np.asarray(value, dtype=float))
+        if n is not None:
+            v = np.broadcast_to(v, (n,))
+        return cls(v, 0.0 * v, 0.0 * v, 0.0 * v)
+
+    @property
+    def n(self) -> int:
+        return self.offset.size
+
+    @property
+    def is_zero(self) -> bool:
+        return bool(np.all(self.offset == 0.0) and np.all(self.amplitude == 0.0))
+
+    def sample(self, t: np.ndarray) -> Samples:
+        """Value and analytic derivatives at times t [s] (1-D array)."""
+        t = np.asarray(t, dtype=float)[:, None]
+        arg = self.frequency * t + self.phase
+        s, c = np.sin(arg), np.cos(arg)
+        a, w = self.amplitude, self.frequency
+        with np.errstate(invalid="ignore"):
+            value = self.offset + a * s
+        return Samples(value, a * w * c, -a * w * w * s)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Value at one time t [s]."""
+        return self.sample(np.array([t])).value[0]
+
+    def peak_deviation(self) -> np.ndarray:
+        """max_t |s(t) - offset| = |amplitude| per joint (over a full period)."""
+        return np.abs(self.amplitude)
