@@ -78,8 +78,12 @@ class RobotModel:
         *,
         package_dirs: Sequence[str | Path] = (),
         gravity: Sequence[float] | None = None,
+        lock: Sequence[str] | Mapping[str, float] | None = None,
     ) -> RobotModel:
-        """Build the model, its visual and collision geometry from a URDF file."""
+        """Build the model, its visual and collision geometry from a URDF file.
+
+        `lock` removes joints (held at neutral, or at the given values) by buildReducedModel.
+        """
         path = Path(path)
         if not path.is_file():
             raise ModelError(f"URDF file not found: {path}")
@@ -97,6 +101,8 @@ class RobotModel:
             # Geometry only serves the viewer; dynamics do not need it. The viewer reports
             # the missing meshes when it is asked to show them.
             visual = collision = None
+        if lock:
+            model, visual, collision = _reduce(model, visual, collision, lock, str(path))
         if gravity is not None:
             model.gravity.linear = np.asarray(gravity, dtype=float)
         return cls(model, visual, collision, source=str(path), package_dirs=dirs)
@@ -124,6 +130,11 @@ class RobotModel:
     @property
     def name(self) -> str:
         return self.model.name
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity vector of the model [m/s^2]."""
+        return np.array(self.model.gravity.linear)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -168,3 +179,73 @@ class RobotModel:
     def min_inertia_eigenvalue(self, q: np.ndarray) -> float:
         """lambda_min(M0(q)) [kg m^2], for the sampled-data gain check."""
         return float(np.linalg.eigvalsh(self.mass_matrix(q))[0])
+
+
+def _reduce(model, visual, collision, lock, source):
+    """buildReducedModel with the named joints locked at neutral or at the given values."""
+    names = list(lock)
+    unknown = [name for name in names if not model.existJointName(name)]
+    if unknown:
+        valid = [model.names[j] for j in range(1, model.njoints)]
+        raise ModelError(f"{source}: locked joint {unknown[0]!r} does not exist; joints are: {', '.join(valid)}")
+    q_ref = pin.neutral(model)
+    ids = []
+    for name in names:
+        jid = model.getJointId(name)
+        ids.append(jid)
+        if isinstance(lock, Mapping):
+            joint = model.joints[jid]
+            if joint.nq != 1:
+                raise ModelError(f"{source}: locked joint {name!r} has nq = {joint.nq}; give no value for it")
+            q_ref[joint.idx_q] = float(lock[name])
+    if visual is not None and collision is not None:
+        reduced, (rv, rc) = pin.buildReducedModel(model, [visual, collision], ids, q_ref)
+        return reduced, rv, rc
+    return pin.buildReducedModel(model, ids, q_ref), None, None
+
+
+# ---------------------------------------------------------------------- loading
+def example_urdf(name: str) -> tuple[Path, list[str]]:
+    """URDF path and package folders of an example-robot-data robot, without building it."""
+    try:
+        from example_robot_data import robots_loader
+    except ImportError as error:  # pragma: no cover - a declared dependency
+        raise ModelError("example-robot-data-loaders is not installed") from error
+    loaders = robots_loader.ROBOTS
+    if name not in loaders:
+        import difflib
+
+        close = difflib.get_close_matches(name, sorted(loaders), n=3, cutoff=0.5)
+        hint = f"did you mean {', '.join(repr(c) for c in close)}? " if close else ""
+        raise ModelError(f"unknown example-robot-data robot {name!r}; {hint}known: {', '.join(sorted(loaders))}")
+    loader = loaders[name]
+    if not getattr(loader, "urdf_filename", ""):
+        raise ModelError(f"example-robot-data robot {name!r} has no URDF (it is described in SDF)")
+    relative = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
+    root = Path(robots_loader.getModelPath(relative))
+    return (root / relative).resolve(), [str((root / "../..").resolve()), str(root.resolve())]
+
+
+def load_robot(
+    *,
+    urdf: str | Path | None = None,
+    example: str | None = None,
+    package_dirs: Sequence[str | Path] = (),
+    locked_joints: Sequence[str] | Mapping[str, float] | None = None,
+    gravity: Sequence[float] | None = None,
+) -> RobotModel:
+    """A RobotModel from a URDF file or an example-robot-data name, with joints locked.
+
+    Locked joints (a list of names, held at the neutral configuration, or a map name ->
+    value [rad or m]) are removed with pinocchio.buildReducedModel.
+    """
+    if (urdf is None) == (example is None):
+        raise ModelError("give exactly one of urdf or example")
+    dirs = [str(p) for p in package_dirs]
+    if example is not None:
+        path, example_dirs = example_urdf(example)
+        dirs = dirs + example_dirs
+    else:
+        path = Path(urdf)  # type: ignore[arg-type]
+    robot = RobotModel.from_urdf(path, package_dirs=dirs, gravity=gravity, lock=locked_joints)
+    return robot

@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,38 +27,9 @@ from .controller import BLFController
 from .exceptions import ConstraintBreach, SimulationError
 from .observer import Observer
 from .result import SimResult
-from .signals import Sinusoid
+from .signals import Bound, Disturbance, Sinusoid
 
 StepCallback = Callable[[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
-
-
-@dataclass(frozen=True)
-class Bound:
-    """Position constraint |q - center| < k_c(t), error bound k_q = k_c - X1 (Assumption 4)."""
-
-    k_c: Sinusoid  # [rad]; offset inf = unconstrained
-    X1: np.ndarray  # [rad], X1 >= |x_d(t) - center|
-    center: np.ndarray  # [rad]
-
-    def sample_kq(self, t: np.ndarray):
-        """k_q, k_q', k_q'' on the grid t, each (len(t), n)."""
-        kc = self.k_c.sample(t)
-        return kc.value - self.X1, kc.d1, kc.d2
-
-
-@dataclass(frozen=True)
-class Disturbance:
-    """f = M0(q) a(t) + C0(q, q') b(t) + d(t) (paper eq. 54 with an added direct torque d)."""
-
-    M0: Sinusoid | None = None  # a(t) [rad/s^2]
-    C0: Sinusoid | None = None  # b(t) [rad/s]
-    torque: Sinusoid | None = None  # d(t) [N m]
-
-    def __post_init__(self) -> None:
-        for name in ("M0", "C0", "torque"):
-            s = getattr(self, name)
-            if s is not None and s.is_zero:
-                object.__setattr__(self, name, None)
 
 
 @dataclass
