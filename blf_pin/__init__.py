@@ -1,3 +1,27 @@
-"""blf-pin: position-constrained tracking of robot arms with an improved time-varying BLF."""
+"""blf-pin: position-constrained tracking of robot arms with an improved time-varying BLF.
+
+    import blf_pin
+    result = blf_pin.run(blf_pin.load_scenario("scenarios/paper_case2.yaml"))
+    result.e1, result.metrics()["constraint_satisfied"]
+
+The viewer (`blf_pin.viewer`) is optional and not imported here.
+"""
+
+from .barrier import BARRIERS, Barrier, ImprovedLog, Log, Quadratic, Tan, make_barrier
+from .controller import BLFController
+from .exceptions import BlfError, ConstraintBreach, ModelError, ScenarioError, SimulationError
+from .model import RobotModel, load_robot
+from .observer import NonlinearObserver
+from .result import SimResult
+from .scenario import Scenario, load_scenario
+from .signals import Bound, Disturbance, Sinusoid
+from .simulate import Plant, run, simulate
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "ConstraintBreach", "Disturbance",
+    "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
+    "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "load_robot",
+    "load_scenario", "make_barrier", "run", "simulate",
+]

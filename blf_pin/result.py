@@ -38,6 +38,8 @@ class SimResult:
     failure: SimulationError | None = None  # why the run stopped early, if it did
     first_breach: ConstraintBreach | None = None  # first breach when runs go on past one
     effort: np.ndarray | None = None  # URDF effort limits [N m], for the metrics
+    center: np.ndarray | None = None  # constraint centre c [rad]: |q - c| < k_c = k_q + X1
+    X1: np.ndarray | None = None  # [rad]
     extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod

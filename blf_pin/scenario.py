@@ -300,7 +300,9 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     t = np.arange(steps + 1) * dt
     ref_s = ref.sample(t)
     deviation = np.max(np.abs(ref_s.value - center), axis=0)
-    X1 = _vector(ctx, "constraint.X1", cons["X1"], finite=True) if "X1" in cons else deviation
+    # default X1: the tightest bound that holds for all t, |offset - center| + |amplitude|
+    X1 = _vector(ctx, "constraint.X1", cons["X1"], finite=True) if "X1" in cons else \
+        np.abs(ref.offset - center) + np.abs(ref.amplitude)
     if np.any(X1 < 0):
         i = int(np.argmax(X1 < 0))
         raise ctx.error(f"constraint.X1", f"must be >= 0, got {X1[i]} for joint {ctx.names[i]}")

@@ -29,6 +29,9 @@ from .observer import Observer
 from .result import SimResult
 from .signals import Bound, Disturbance, Sinusoid
 
+if TYPE_CHECKING:
+    from .scenario import Scenario
+
 StepCallback = Callable[[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 
@@ -77,6 +80,9 @@ def simulate(
     res = SimResult.allocate(name, model.joint_names, t_grid, dt)
     res.qd[:] = ref.value
     res.kq[:] = kq
+    res.center = np.array(bound.center, dtype=float)
+    res.X1 = np.array(bound.X1, dtype=float)
+    res.effort = np.array([j.effort for j in model.joints], dtype=float) if hasattr(model, "joints") else None
     enforce = stop_on_breach and controller.barrier.constrains
 
     q = np.array(plant.q0, dtype=float)
@@ -172,3 +178,26 @@ def simulate(
             if close is not None:
                 close()
     return res
+
+
+def run(
+    scenario: Scenario,
+    *,
+    callbacks: Sequence[StepCallback] = (),
+    barrier: str | None = None,
+    stop_on_breach: bool = True,
+) -> SimResult:
+    """Simulate a loaded scenario (optionally under another barrier)."""
+    plant = Plant(scenario.robot, scenario.q0, scenario.dq0, scenario.disturbance)
+    return simulate(
+        plant,
+        scenario.make_controller(barrier),
+        scenario.reference,
+        scenario.bound,
+        duration=scenario.duration,
+        dt=scenario.dt,
+        observer=scenario.make_observer(),
+        callbacks=callbacks,
+        stop_on_breach=stop_on_breach,
+        name=scenario.name,
+    )

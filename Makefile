@@ -1,0 +1,33 @@
+# The only set-up a user needs: `make demo` and `make test` (each creates .venv first).
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+
+.PHONY: demo test bench lint clean
+
+$(VENV)/.base: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e .
+	touch $@
+
+$(VENV)/.test: $(VENV)/.base pyproject.toml
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+demo: $(VENV)/.base
+	$(VENV)/bin/blf-pin run scenarios/paper_case2.yaml
+
+test: $(VENV)/.test
+	$(PY) -m pytest -q
+
+bench: $(VENV)/.base
+	$(PY) benchmarks/bench_steps.py
+
+lint: $(VENV)/.test
+	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m ruff check blf_pin tests benchmarks
+	$(PY) -m mypy blf_pin
+
+clean:
+	rm -rf $(VENV) runs build *.egg-info .pytest_cache

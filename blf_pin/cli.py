@@ -1,0 +1,126 @@
+"""Command line: argument parsing and exit codes only (DESIGN.md section 4).
+
+    blf-pin run SCENARIO [--out DIR] [--no-plots]
+    blf-pin check SCENARIO
+
+Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
+written), 2 bad input (one line on stderr naming file, key and value).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+from . import __version__  # noqa: F401 (re-exported by --version)
+from .exceptions import BlfError, ModelError, ScenarioError, SimulationError
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, like every other bad input
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"blf-pin: error: {message}\n")
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="blf-pin", description="Position-constrained tracking of robot arms with an "
+                                            "improved time-varying barrier Lyapunov function.")
+    p.add_argument("--version", action="version", version=f"blf-pin {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="simulate a scenario and write its files")
+    run.add_argument("scenario", type=Path, help="scenario YAML file")
+    run.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>)")
+    run.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    check = sub.add_parser("check", help="validate a scenario without simulating")
+    check.add_argument("scenario", type=Path, help="scenario YAML file")
+    return p
+
+
+def _fmt(x) -> str:
+    if x is None:
+        return "-"
+    return f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def metrics_table(metrics: dict) -> str:
+    """A short text table of the per-joint metrics."""
+    cols = [("joint", "name"), ("max|e1| [rad]", "max_abs_e1"), ("max|e1|/kq", "max_e1_over_kq"),
+            ("rms e1 [rad]", "rms_e1"), (f"rms e1 t>{metrics['transient_s']:g}s", "rms_e1_after_transient"),
+            ("rms e2 [rad/s]", "rms_e2"), ("max|tau| [N m]", "max_abs_tau")]
+    rows = [[h for h, _ in cols]] + [[_fmt(j.get(k)) for _, k in cols] for j in metrics["joints"]]
+    widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
+    return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
+                     for r in rows)
+
+
+def _load(path: Path):
+    from .scenario import load_scenario
+
+    scenario = load_scenario(path)
+    for w in scenario.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    return scenario
+
+
+def _cmd_check(args) -> int:
+    s = _load(args.scenario)
+    print(f"{args.scenario}: ok: {s.name}, {s.n} joints ({', '.join(s.joint_names)}), "
+          f"{round(s.duration / s.dt)} steps of {s.dt:g} s, barrier {s.barrier}, "
+          f"observer {'kf = ' + str(s.kf.tolist()) if s.kf is not None else 'off'}")
+    return EXIT_OK
+
+
+def _cmd_run(args) -> int:
+    from .output import write_run
+    from .scenario import dump_resolved
+    from .simulate import run
+
+    s = _load(args.scenario)
+    out = args.out if args.out is not None else Path("runs") / s.name
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    result = run(s)
+    metrics = result.metrics()
+    metrics["scenario_file"] = str(args.scenario)
+    written = write_run(result, metrics, dump_resolved(s), out)
+    if not args.no_plots and result.steps > 1:
+        from .plots import plot_run
+
+        written += plot_run(result, out, observer=s.kf is not None)
+    status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
+    rtf = metrics["realtime_factor"]
+    print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
+          f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {status}")
+    print(metrics_table(metrics))
+    print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    if result.failure is not None:
+        print(f"blf-pin: run failed: {result.failure}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return {"run": _cmd_run, "check": _cmd_check}[args.command](args)
+    except (ScenarioError, ModelError) as error:
+        print(f"blf-pin: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimulationError as error:
+        print(f"blf-pin: run failed: {error}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    except BlfError as error:
+        print(f"blf-pin: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("blf-pin: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""Files of a run (DESIGN.md section 4): trajectory.csv, metrics.json, scenario.yaml.
+
+Files are written to a temporary name and renamed, so a reader never sees half a file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .result import SimResult
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def write_csv(result: SimResult, path: Path) -> None:
+    """trajectory.csv: header, then one row per control step (t = 0 included), SI units."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "w", encoding="utf-8", newline="") as fh:
+        fh.write(",".join(result.columns()) + "\n")
+        np.savetxt(fh, result.table(), delimiter=",", fmt="%.12g")
+    os.replace(tmp, path)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, float) and not np.isfinite(x):
+        return None if np.isnan(x) else ("inf" if x > 0 else "-inf")
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return _jsonable(x.item())
+    return x
+
+
+def write_json(data: dict[str, Any], path: Path) -> None:
+    _atomic_write(path, json.dumps(_jsonable(data), indent=2, allow_nan=False) + "\n")
+
+
+def write_text(text: str, path: Path) -> None:
+    _atomic_write(path, text)
+
+
+def write_run(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, out: Path) -> list[Path]:
+    """Write the run's data files into `out` (created); returns the paths written."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "trajectory.csv", out / "metrics.json", out / "scenario.yaml"]
+    write_csv(result, paths[0])
+    write_json(metrics, paths[1])
+    write_text(resolved_yaml, paths[2])
+    return paths

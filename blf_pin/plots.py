@@ -1,0 +1,98 @@
+"""Figures of a run, like the paper's figures 1-13 (matplotlib, PNG, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from .result import SimResult  # noqa: E402
+
+_DPI = 110
+
+
+def _grid(n: int, title: str):
+    fig, axes = plt.subplots(n, 1, figsize=(8.0, 1.2 + 2.0 * n), sharex=True, squeeze=False)
+    fig.suptitle(title)
+    return fig, axes[:, 0]
+
+
+def _save(fig, path: Path) -> Path:
+    axes = fig.get_axes()
+    axes[-1].set_xlabel("t [s]")
+    fig.tight_layout()
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=_DPI)
+    plt.close(fig)
+    tmp.replace(path)
+    return path
+
+
+def plot_tracking(r: SimResult, path: Path) -> Path:
+    """q and x_d per joint, with the error envelope x_d +- k_q and the constraint c +- k_c."""
+    fig, axes = _grid(r.n, f"{r.name}: tracking")
+    for j, ax in enumerate(axes):
+        ax.plot(r.t, r.qd[:, j], "k--", lw=1.0, label="x_d")
+        ax.plot(r.t, r.q[:, j], "C0", lw=1.2, label="q")
+        kq = r.kq[:, j]
+        if (kq < 1e6).all():
+            ax.fill_between(r.t, r.qd[:, j] - kq, r.qd[:, j] + kq, color="C0", alpha=0.12, label="x_d ± k_q")
+            if r.center is not None and r.X1 is not None:
+                kc = kq + r.X1[j]
+                ax.plot(r.t, r.center[j] + kc, "C3", lw=0.8, label="c ± k_c")
+                ax.plot(r.t, r.center[j] - kc, "C3", lw=0.8)
+        ax.set_ylabel(f"{r.joint_names[j]} [rad]")
+        ax.legend(loc="upper right", fontsize=7, ncol=4)
+    return _save(fig, path)
+
+
+def plot_error(r: SimResult, path: Path) -> Path:
+    """e1 per joint with its bound +-k_q."""
+    fig, axes = _grid(r.n, f"{r.name}: position error e1 = q - x_d")
+    for j, ax in enumerate(axes):
+        ax.plot(r.t, r.e1[:, j], "C0", lw=1.2, label="e1")
+        kq = r.kq[:, j]
+        if (kq < 1e6).all():
+            ax.plot(r.t, kq, "C3", lw=0.9, label="± k_q")
+            ax.plot(r.t, -kq, "C3", lw=0.9)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"{r.joint_names[j]} [rad]")
+        ax.legend(loc="upper right", fontsize=7)
+    return _save(fig, path)
+
+
+def _simple(r: SimResult, path: Path, attr: str, title: str, unit: str) -> Path:
+    fig, axes = _grid(r.n, f"{r.name}: {title}")
+    data = getattr(r, attr)
+    for j, ax in enumerate(axes):
+        ax.plot(r.t, data[:, j], "C0", lw=1.0)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"{r.joint_names[j]} [{unit}]")
+    return _save(fig, path)
+
+
+def plot_disturbance(r: SimResult, path: Path) -> Path:
+    """The disturbance f acting on the plant against the observer's estimate f_hat."""
+    fig, axes = _grid(r.n, f"{r.name}: disturbance f and estimate f_hat")
+    for j, ax in enumerate(axes):
+        ax.plot(r.t, r.f[:, j], "k", lw=1.2, label="f")
+        ax.plot(r.t, r.fhat[:, j], "C1--", lw=1.2, label="f_hat")
+        ax.set_ylabel(f"{r.joint_names[j]} [N m]")
+        ax.legend(loc="upper right", fontsize=7)
+    return _save(fig, path)
+
+
+def plot_run(r: SimResult, out: Path, *, observer: bool) -> list[Path]:
+    """Every figure of a run into `out`; returns the paths written."""
+    paths = [
+        plot_tracking(r, out / "tracking.png"),
+        plot_error(r, out / "position_error.png"),
+        _simple(r, out / "velocity_error.png", "e2", "velocity error e2 = dq - alpha", "rad/s"),
+        _simple(r, out / "torque.png", "tau", "control torque tau", "N m"),
+    ]
+    if observer:
+        paths.append(plot_disturbance(r, out / "disturbance.png"))
+    return paths
