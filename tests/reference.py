@@ -1,0 +1,39 @@
+"""The independent 2-link closed form (paper eq. 51, G11 corrected) and test paths.
+
+Never used by the package: it is the check Pinocchio is compared with."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+TWO_LINK = ROOT / "urdf" / "two_link.urdf"
+
+# The paper's arm (DESIGN.md section 3).
+M1, M2, L1, L2, GRAV = 2.0, 0.85, 0.35, 0.31, 9.81
+R1, R2 = L1 / 2, L2 / 2
+I1, I2 = M1 * L1**2 / 4, M2 * L2**2 / 4
+
+
+def closed_form_M(q):
+    c2 = np.cos(q[1])
+    m11 = M1 * R1**2 + M2 * (L1**2 + R2**2 + 2 * L1 * R2 * c2) + I1 + I2
+    m12 = M2 * (R2**2 + L1 * R2 * c2) + I2
+    m22 = M2 * R2**2 + I2
+    return np.array([[m11, m12], [m12, m22]])
+
+
+def closed_form_C(q, dq):
+    hs = M2 * L1 * R2 * np.sin(q[1])
+    return np.array([[-hs * dq[1], -hs * (dq[0] + dq[1])], [hs * dq[0], 0.0]])
+
+
+def closed_form_G(q):
+    """Eq. 51 with the misprint fixed: (m1 r1 + m2 l1) g cos q1, not (m1 r2 + m2 l1)."""
+    c12 = np.cos(q[0] + q[1])
+    return np.array([(M1 * R1 + M2 * L1) * GRAV * np.cos(q[0]) + M2 * R2 * GRAV * c12, M2 * R2 * GRAV * c12])
+
+

@@ -1,0 +1,133 @@
+"""The barrier functions: series against high precision, Theorem 1, limits, derivatives."""
+
+from __future__ import annotations
+
+import mpmath as mp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from blf_pin.barrier import BARRIERS, ImprovedLog, Log, dh, h, make_barrier
+
+mp.mp.dps = 80  # the closed form loses ~2 log10(1/u) digits: 80 leaves > 40 at u = 1e-8
+U = np.concatenate([np.logspace(-8, np.log10(0.999), 400)])
+U = np.concatenate([U, -U])
+
+
+def _h_ref(u):
+    u = mp.mpf(u)
+    x = u * u
+    return (1 - x) * (-mp.log(1 - x)) / u - u
+
+
+def _dh_ref(u):
+    u = mp.mpf(u)
+    x = u * u
+    return ((1 + x) * mp.log(1 - x) + x) / x
+
+
+def test_h_and_dh_match_high_precision():
+    # 1e-13 relative: the series (|u| < 0.1) is accurate to ~1e-16, the closed form loses at
+    # most ~200 eps to cancellation at |u| = 0.1.
+    ref = np.array([float(_h_ref(u)) for u in U])
+    dref = np.array([float(_dh_ref(u)) for u in U])
+    np.testing.assert_allclose(h(U), ref, rtol=1e-13, atol=0)
+    np.testing.assert_allclose(dh(U), dref, rtol=1e-13, atol=0)
+
+
+def test_closed_form_of_eq24_cancels_catastrophically_where_the_series_does_not():
+    # DESIGN.md: at u = 1e-4 the printed form gives the wrong sign; h(u) ~ -u^3/2 < 0.
+    u = 1e-4
+    k, e = 1.0, 1e-4
+    printed = (k**2 - e**2) / k**2 * (k / e * np.log(k**2 / (k**2 - e**2)) - k * e / (k**2 - e**2))
+    ref = float(_h_ref(u))
+    assert ref < 0 and printed > 0  # the printed form has the wrong sign
+    assert h(np.array([u]))[0] == pytest.approx(ref, rel=1e-14)
+
+
+def test_h_at_zero_and_odd():
+    np.testing.assert_array_equal(h(np.array([0.0])), [0.0])
+    np.testing.assert_array_equal(dh(np.array([0.0])), [0.0])
+    np.testing.assert_allclose(h(-U), -h(U), rtol=0, atol=0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(k=st.floats(1e-3, 1e3), frac=st.floats(-0.9999, 0.9999))
+def test_theorem1_bounds(k, frac):
+    # e^2/2 <= V1 <= k^2 e^2 / (2 (k^2 - e^2)); 1e-12 relative slack for rounding.
+    e = frac * k
+    V = ImprovedLog().value(np.array([e]), np.array([k]))[0]
+    lower = e * e / 2
+    upper = k * k * e * e / (2 * (k * k - e * e))
+    assert lower * (1 - 1e-12) <= V <= upper * (1 + 1e-12) + 1e-300
+
+
+def test_improved_log_tends_to_quadratic_as_k_grows():
+    e = np.array([0.3, -0.05, 1e-6])
+    for k in (1e2, 1e4, 1e8):
+        V = ImprovedLog().value(e, np.full(3, k))
+        # V = e^2/2 (1 + u^2/2 + ...): relative gap ~ (e/k)^2 / 2
+        np.testing.assert_allclose(V, e * e / 2, rtol=(0.3 / k) ** 2)
+    V_inf = ImprovedLog().value(e, np.full(3, np.inf))
+    np.testing.assert_array_equal(V_inf, e * e / 2)
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+@pytest.mark.parametrize("k", [0.1, 1e8, np.inf])
+def test_every_barrier_finite_for_large_and_infinite_k(name, k):
+    b = make_barrier(name)
+    e = np.array([0.05, -0.02, 0.0, 1e-9])
+    kk = np.full(4, k)
+    for value in (b.value(e, kk), *b.terms(e, kk)):
+        assert np.all(np.isfinite(value))
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_phi_and_B_are_the_partial_derivatives(name):
+    # phi = dV/de and B phi = dV/dk, by central differences (step 1e-6 relative:
+    # truncation ~1e-12, rounding ~1e-10 relative to V).
+    b = make_barrier(name)
+    rng = np.random.default_rng(7)
+    k = rng.uniform(0.05, 2.0, 50)
+    e = rng.uniform(-0.95, 0.95, 50) * k
+    he, hk = 1e-6 * k, 1e-6 * k
+    dVde = (b.value(e + he, k) - b.value(e - he, k)) / (2 * he)
+    dVdk = (b.value(e, k + hk) - b.value(e, k - hk)) / (2 * hk)
+    scale = np.abs(dVde) + 1e-12
+    np.testing.assert_allclose(b.phi(e, k), dVde, atol=1e-6 * scale.max(), rtol=1e-5)
+    np.testing.assert_allclose(b.dV_dk(e, k), dVdk, atol=1e-6 * np.abs(dVdk).max() + 1e-12, rtol=1e-5)
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_B_partials_match_finite_differences(name):
+    b = make_barrier(name)
+    rng = np.random.default_rng(11)
+    k = rng.uniform(0.05, 2.0, 50)
+    e = rng.uniform(-0.9, 0.9, 50) * k
+    step = 1e-6 * k
+    _, _, B_e, B_k = b.terms(e, k)
+    fd_e = (b.terms(e + step, k).B - b.terms(e - step, k).B) / (2 * step)
+    fd_k = (b.terms(e, k + step).B - b.terms(e, k - step).B) / (2 * step)
+    np.testing.assert_allclose(B_e, fd_e, rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(B_k, fd_k, rtol=1e-5, atol=1e-8)
+
+
+def test_log_barrier_degenerates_as_k_grows():
+    # The paper's point (section 4.3): the traditional log barrier's V and phi vanish at
+    # k = 1e8, so it no longer is a Lyapunov function of e; the improved one stays e^2/2.
+    e = np.array([0.05])
+    k = np.array([1e8])
+    assert Log().value(e, k)[0] < 1e-18
+    assert Log().phi(e, k)[0] < 1e-17
+    assert ImprovedLog().value(e, k)[0] == pytest.approx(0.05**2 / 2, rel=1e-12)
+    assert ImprovedLog().phi(e, k)[0] == pytest.approx(0.05, rel=1e-12)
+
+
+def test_improved_log_with_infinite_k_is_quadratic():
+    e = np.linspace(-1, 1, 21)
+    inf = np.full(21, np.inf)
+    a, q = make_barrier("improved_log"), make_barrier("quadratic")
+    np.testing.assert_array_equal(a.value(e, inf), q.value(e, inf))
+    for x, y in zip(a.terms(e, inf), q.terms(e, inf)):
+        np.testing.assert_array_equal(x, y)
