@@ -1,0 +1,152 @@
+"""Identities of the control law (eq. 28, analytic alpha'), the observer, the signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from reference import SCENARIOS
+
+from blf_pin import BLFController, NonlinearObserver, Sinusoid, load_scenario, run
+from blf_pin.barrier import BARRIERS, make_barrier
+from blf_pin.scenario import scenario_from_dict
+
+
+def _paper_eq19_partials(e, k):
+    """dV1/de and dV1/dk as printed in eq. 19 (independent of h(u))."""
+    dVde = k**2 * e / (k**2 - e**2)
+    dVdk = k * np.log(k**2 / (k**2 - e**2)) - k * e**2 / (k**2 - e**2)
+    return dVde, dVdk
+
+
+def test_eq28_lyapunov_identity_along_closed_loop(paper_results):
+    # Along the paper's case-2 trajectory (time-varying k_q), the chain-rule derivative of
+    # V1 (eq. 19) equals sum(-k1 phi e1 + phi e2) (eq. 28) to rounding: 1e-9 relative to
+    # the size of the terms.
+    s = load_scenario(SCENARIOS / "paper_case2.yaml")
+    r = paper_results[2]
+    ctrl = s.make_controller()
+    ref = s.reference.sample(r.t)
+    kq, dkq, ddkq = s.bound.sample_kq(r.t)
+    worst = 0.0
+    for i in range(0, r.steps, 97):
+        v = ctrl.virtual(r.q[i], r.dq[i], ref.value[i], ref.d1[i], ref.d2[i], kq[i], dkq[i], ddkq[i])
+        dVde, dVdk = _paper_eq19_partials(v.e1, kq[i])
+        chain = np.sum(dVde * v.de1 + dVdk * dkq[i])
+        eq28 = np.sum(ctrl.lyapunov_rate(v))
+        scale = np.sum(np.abs(dVde * v.de1)) + np.sum(np.abs(dVdk * dkq[i])) + 1e-300
+        worst = max(worst, abs(chain - eq28) / scale)
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_eq28_identity_for_every_barrier(name):
+    # For any barrier, dV/de e1' + dV/dk k_q' = sum(-k1 phi e1 + phi e2), with dV/de and
+    # dV/dk taken by central differences of V (relative tolerance 1e-6: FD truncation).
+    b = make_barrier(name)
+    ctrl = BLFController(np.array([1.8, 3.0]), np.array([20.0, 10.0]), b)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        kq, dkq, ddkq = rng.uniform(0.05, 0.3, 2), rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.3, 0.3, 2)
+        xd, dxd, ddxd = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+        q = xd + rng.uniform(-0.9, 0.9, 2) * kq
+        dq = rng.normal(size=2)
+        v = ctrl.virtual(q, dq, xd, dxd, ddxd, kq, dkq, ddkq)
+        he = hk = 1e-7
+        dVde = (b.value(v.e1 + he, kq) - b.value(v.e1 - he, kq)) / (2 * he)
+        dVdk = (b.value(v.e1, kq + hk) - b.value(v.e1, kq - hk)) / (2 * hk)
+        chain = np.sum(dVde * v.de1 + dVdk * dkq)
+        eq28 = np.sum(ctrl.lyapunov_rate(v))
+        assert chain == pytest.approx(eq28, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_analytic_alpha_dot_matches_finite_difference(name):
+    # alpha depends on (t, q); its total derivative along (t, q, q') is alpha'. Central
+    # differences at h and h/2 combined by Richardson extrapolation have truncation error
+    # ~h^4 |alpha^(5)| (< 1e-12 at h = 1e-4 even near the bound, where h(u)'s derivatives
+    # grow) and rounding ~1e-16 / h ~ 1e-12: tolerance 1e-9 (DESIGN.md).
+    b = make_barrier(name)
+    ref = Sinusoid(0.0, [0.14, 0.14], 1.0, [0.0, np.pi / 2])
+    kc = Sinusoid(0.24, 0.05, 1.0, [np.pi / 2, 0.0])
+    X1 = np.array([0.14, 0.14])
+    ctrl = BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0]), b)
+
+    def alpha_at(t, q):
+        r = ref.sample(np.array([t]))
+        k = kc.sample(np.array([t]))
+        v = ctrl.virtual(q, np.zeros(2), r.value[0], r.d1[0], r.d2[0], k.value[0] - X1, k.d1[0], k.d2[0])
+        return v
+
+    rng = np.random.default_rng(2)
+    hstep = 1e-4
+
+    def central(t, q, dq, step):
+        return (alpha_at(t + step, q + step * dq).alpha - alpha_at(t - step, q - step * dq).alpha) / (2 * step)
+    for _ in range(40):
+        t = rng.uniform(0, 20)
+        r = ref.sample(np.array([t]))
+        k = kc.sample(np.array([t]))
+        kq = k.value[0] - X1
+        q = r.value[0] + rng.uniform(-0.8, 0.8, 2) * kq
+        dq = rng.normal(size=2)
+        v = ctrl.virtual(q, dq, r.value[0], r.d1[0], r.d2[0], kq, k.d1[0], k.d2[0])
+        fd = (4.0 * central(t, q, dq, hstep / 2) - central(t, q, dq, hstep)) / 3.0
+        np.testing.assert_allclose(v.dalpha, fd, rtol=0, atol=1e-9)
+
+
+def test_torque_is_eq33(two_link):
+    # tau = C0 q' + G0 + M0 alpha' - f_hat - K2 e2 - phi, with C0, G0, M0 from the closed form.
+    from reference import closed_form_C, closed_form_G, closed_form_M
+
+    ctrl = BLFController(np.array([1.8, 1.8]), np.array([20.0, 25.0]))
+    q, dq = np.array([0.1, -0.2]), np.array([0.3, 0.4])
+    v = ctrl.virtual(q, dq, np.array([0.12, -0.15]), np.array([0.1, 0.0]), np.array([0.0, -0.1]),
+                     np.array([0.1, 0.12]), np.array([0.02, -0.01]), np.array([0.0, 0.03]))
+    fhat = np.array([0.05, -0.02])
+    tau = ctrl.torque(two_link, q, dq, v, fhat)
+    expected = (closed_form_C(q, dq) @ dq + closed_form_G(q) + closed_form_M(q) @ v.dalpha
+                - fhat - ctrl.K2 * v.e2 - v.phi)
+    np.testing.assert_allclose(tau, expected, atol=1e-12)
+
+
+def test_observer_starts_at_zero(two_link):
+    obs = NonlinearObserver(np.array([20.0, 20.0]))
+    q0, dq0 = np.array([0.1, 0.2]), np.array([0.5, -0.3])
+    obs.reset(two_link, q0, dq0)
+    np.testing.assert_allclose(obs.estimate(two_link, q0, dq0), 0.0, atol=1e-15)
+
+
+def test_observer_converges_to_a_constant_disturbance():
+    # With f constant and the arm near rest (M0 q' small, so eq. 30's bias driven by M0' q'
+    # is small), f_hat -> f at rate kf: after 3 s (60 time constants) the error is what the
+    # slowly moving arm leaves, well under 1% of f.
+    f = [0.8, -0.4]
+    s = scenario_from_dict({
+        "name": "constant_disturbance",
+        "robot": {"urdf": "../urdf/two_link.urdf"},
+        "duration": 3.0, "dt": 0.001,
+        "initial": {"q": [0.05, -0.03]},
+        "reference": {"offset": [0.0, 0.0], "amplitude": 0.02, "frequency": 0.5},
+        "constraint": {"k_c": 0.3},
+        "controller": {"k1": 1.8, "K2": 10.0},
+        "observer": {"kf": 20.0},
+        "disturbance": {"torque": f},
+    }, base_dir=SCENARIOS)
+    r = run(s)
+    assert r.completed
+    np.testing.assert_allclose(r.f[-1], f, atol=1e-15)
+    np.testing.assert_allclose(r.fhat[-1], f, atol=5e-3)
+    err = np.abs(r.fhat - r.f).max(axis=1)
+    assert err[-1] < 1e-2 * err[0]
+
+
+def test_sinusoid_derivatives_and_broadcast():
+    s = Sinusoid([0.1, -0.2], 0.3, [1.0, 2.5], [0.0, 0.7])
+    t = np.linspace(0.0, 5.0, 11)
+    h = 1e-5
+    S = s.sample(t)
+    np.testing.assert_allclose(S.d1, (s.sample(t + h).value - s.sample(t - h).value) / (2 * h), atol=1e-9)
+    np.testing.assert_allclose(S.d2, (s.sample(t + h).d1 - s.sample(t - h).d1) / (2 * h), atol=1e-9)
+    assert s.amplitude.tolist() == [0.3, 0.3]
+    inf = Sinusoid.constant(np.inf, 2).sample(t)
+    assert np.all(np.isinf(inf.value)) and np.all(inf.d1 == 0) and np.all(inf.d2 == 0)
