@@ -109,6 +109,8 @@ def simulate(
 
     wall0 = time.perf_counter()
     last = -1
+    errstate = np.errstate(all="ignore")  # non-finite values are detected and reported below
+    errstate.__enter__()
     try:
         for k in range(steps + 1):
             v = controller.virtual(q, dq, ref.value[k], ref.d1[k], ref.d2[k], kq[k], dkq[k], ddkq[k])
@@ -135,11 +137,6 @@ def simulate(
             for cb in callbacks:
                 cb(k, k * dt, q, ref.value[k], v.e1, kq[k])
 
-            if not (np.isfinite(tau).all() and np.isfinite(q).all() and np.isfinite(dq).all()):
-                bad = res.joint_names[int(np.argmax(~(np.isfinite(tau) & np.isfinite(q) & np.isfinite(dq))))]
-                raise SimulationError(
-                    f"a value stopped being finite at t = {k * dt:.6g} s (step {k}), joint {bad}",
-                    t=k * dt, step=k)
             ratio = np.abs(v.e1) / kq[k]
             if (ratio >= 1.0).any():
                 j = int(np.argmax(ratio))
@@ -149,6 +146,11 @@ def simulate(
                     raise breach
                 if res.first_breach is None:
                     res.first_breach = breach
+            if not (np.isfinite(tau).all() and np.isfinite(q).all() and np.isfinite(dq).all()):
+                finite = np.isfinite(tau) & np.isfinite(q) & np.isfinite(dq)
+                raise SimulationError(
+                    f"a value stopped being finite at t = {k * dt:.6g} s (step {k}), joint "
+                    f"{res.joint_names[int(np.argmin(finite))]}", t=k * dt, step=k)
             if k == steps:
                 break
 
@@ -171,6 +173,7 @@ def simulate(
     except SimulationError as failure:
         res.failure = failure
     finally:
+        errstate.__exit__(None, None, None)
         res.wall_time_s = time.perf_counter() - wall0
         res.truncate(last + 1)
         for cb in callbacks:
