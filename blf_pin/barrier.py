@@ -6,7 +6,8 @@ DESIGN.md section 1). Every barrier here is of the form B = g(u) with u = e / k,
 
     B_e = dB/de = g'(u) / k,       B_k = dB/dk = -u g'(u) / k,
 
-and alpha' = x_d'' - k1 e1' - k_q'' B - k_q' (B_e e1' + B_k k_q').
+and DESIGN.md's alpha' = x_d'' - k1 e1' - k_q'' B - k_q' (B_e e1' + B_k k_q') is the same as
+alpha' = x_d'' - k1 e1' - k_q'' g(u) - k_q' g'(u) u'  with  u' = (e1' - u k_q') / k_q.
 
 All functions accept k = inf (unconstrained) and very large k (1e8) and are accurate near
 u = 0, where closed forms cancel catastrophically: small |u| uses the Taylor series.
@@ -19,38 +20,47 @@ from typing import NamedTuple
 
 import numpy as np
 
-# |u| below this uses the series; above it the closed form loses at most ~2e-14 relative.
-_SERIES_U = 0.1
-# The tangent barrier's closed form cancels harder (B ~ u^5): series below |u| = 0.3.
+# |u| below this uses the series (h, h'); above it the closed form loses < 1e-14 relative.
+_SERIES_U = 0.3
+# The tangent barrier's closed form cancels harder (B ~ u^5): series below |u| = 0.3 too.
 _SERIES_TAN = 0.3
-# Coefficients of h(u) = -sum_{n>=2} u^(2n-1) / (n (n-1)) and h'(u), n = 2..12 (enough for
-# |u| < 0.1: the next term is below 1e-22 relative).
-_N = np.arange(2, 13, dtype=float)
-_H_COEF = 1.0 / (_N * (_N - 1.0))  # multiplies -u^(2n-1)
-_DH_COEF = (2.0 * _N - 1.0) / (_N * (_N - 1.0))  # multiplies -u^(2n-2)
+# h(u) = u x S_h(x), h'(u) = x S_dh(x) with x = u^2 and
+# S_h = -sum_{n>=2} x^(n-2) / (n (n-1)),  S_dh = -sum_{n>=2} (2n-1) x^(n-2) / (n (n-1)),
+# n = 2..21: at x < 0.09 the first omitted term is below 1e-22 of the sum.
+_N = np.arange(2, 22, dtype=float)
+_POWERS = _N - 2.0
+_SERIES = np.stack([-1.0 / (_N * (_N - 1.0)), -(2.0 * _N - 1.0) / (_N * (_N - 1.0))], axis=1)  # (20, 2)
 
 
-def _horner(coef: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """sum_j coef[j] x^j by Horner's rule."""
-    acc = np.full_like(x, coef[-1])
-    for c in coef[-2::-1]:
-        acc *= x
-        acc += c
-    return acc
-
-
-def _ratio(e: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """u = e / k (0 where k = inf)."""
-    return e / k
+def _improved_g_dg(u: np.ndarray, x: np.ndarray, xmax: float) -> tuple[np.ndarray, np.ndarray]:
+    """h(u) and h'(u) given x = u^2 and its maximum (series below |u| = 0.3)."""
+    if xmax < _SERIES_U * _SERIES_U:
+        s = (x[:, None] ** _POWERS) @ _SERIES
+        return u * x * s[:, 0], x * s[:, 1]
+    g = np.empty_like(u)
+    dg = np.empty_like(u)
+    small = x < _SERIES_U * _SERIES_U
+    if small.any():
+        xs = x[small]
+        s = (xs[:, None] ** _POWERS) @ _SERIES
+        g[small] = u[small] * xs * s[:, 0]
+        dg[small] = xs * s[:, 1]
+    big = ~small
+    ub, xb = u[big], x[big]
+    log = np.log1p(-xb)
+    g[big] = -(1.0 - xb) * log / ub - ub
+    dg[big] = ((1.0 + xb) * log + xb) / xb
+    return g, dg
 
 
 class BarrierTerms(NamedTuple):
     """What the controller needs of a barrier at (e, k), one entry per joint."""
 
-    phi: np.ndarray  # dV/de [V-units / rad]
-    B: np.ndarray  # (dV/dk) / (dV/de) [dimensionless]
-    B_e: np.ndarray  # dB/de [1/rad]
-    B_k: np.ndarray  # dB/dk [1/rad]
+    u: np.ndarray  # e / k (0 where k = inf)
+    phi: np.ndarray  # dV/de
+    B: np.ndarray  # (dV/dk) / (dV/de) = g(u) [dimensionless]
+    dB: np.ndarray  # g'(u) = dB/du
+    u2max: float  # max_j u_j^2: the run breaches the bound when it reaches 1
 
 
 class Barrier:
@@ -77,13 +87,18 @@ class Barrier:
 
     def dV_dk(self, e: np.ndarray, k: np.ndarray) -> np.ndarray:
         """dV/dk = B phi (for the Lyapunov-derivative identity)."""
-        return self.g(_ratio(e, k)) * self.phi(e, k)
+        return self.g(e / k) * self.phi(e, k)
+
+    def partials(self, e: np.ndarray, k: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """B_e = dB/de = g'(u)/k and B_k = dB/dk = -u g'(u)/k (DESIGN.md section 1)."""
+        u = e / k
+        be = self.dg(u) / k
+        return be, -u * be
 
     def terms(self, e: np.ndarray, k: np.ndarray) -> BarrierTerms:
-        """phi, B, B_e, B_k at (e, k)."""
+        """u, phi, B, dB/du at (e, k)."""
         u = e / k
-        dg = self.dg(u)
-        return BarrierTerms(self.phi(e, k), self.g(u), dg / k, -u * dg / k)
+        return BarrierTerms(u, self.phi(e, k), self.g(u), self.dg(u), float((u * u).max()))
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"
@@ -92,32 +107,16 @@ class Barrier:
 # ---------------------------------------------------------------- improved log (paper)
 def h(u: np.ndarray) -> np.ndarray:
     """h(u) = (1 - u^2)(-log(1 - u^2)) / u - u  (the bracket B' of eq. 24, simplified); h(0) = 0."""
-    u = np.asarray(u, dtype=float)
+    u = np.atleast_1d(np.asarray(u, dtype=float))
     x = u * u
-    small = np.abs(u) < _SERIES_U
-    out = np.empty_like(u)
-    if small.any():
-        us, xs = u[small], x[small]
-        out[small] = -us * xs * _horner(_H_COEF, xs)
-    if not small.all():
-        ub, xb = u[~small], x[~small]
-        out[~small] = -(1.0 - xb) * np.log1p(-xb) / ub - ub
-    return out
+    return _improved_g_dg(u, x, float(x.max()))[0]
 
 
 def dh(u: np.ndarray) -> np.ndarray:
     """h'(u) = ((1 + u^2) log(1 - u^2) + u^2) / u^2; h'(0) = 0."""
-    u = np.asarray(u, dtype=float)
+    u = np.atleast_1d(np.asarray(u, dtype=float))
     x = u * u
-    small = np.abs(u) < _SERIES_U
-    out = np.empty_like(u)
-    if small.any():
-        xs = x[small]
-        out[small] = -xs * _horner(_DH_COEF, xs)
-    if not small.all():
-        xb = x[~small]
-        out[~small] = ((1.0 + xb) * np.log1p(-xb) + xb) / xb
-    return out
+    return _improved_g_dg(u, x, float(x.max()))[1]
 
 
 def _neg_log1m_over(x: np.ndarray) -> np.ndarray:
@@ -152,6 +151,13 @@ class ImprovedLog(Barrier):
 
     def dg(self, u):
         return dh(u)
+
+    def terms(self, e, k):
+        u = e / k
+        x = u * u
+        xmax = float(x.max())
+        g, dg = _improved_g_dg(u, x, xmax)
+        return BarrierTerms(u, e / (1.0 - x), g, dg, xmax)
 
 
 # ---------------------------------------------------------------- traditional log

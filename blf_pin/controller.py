@@ -2,8 +2,8 @@
 
 With e1 = q - x_d, e1' = q' - x_d', a barrier giving phi = dV/de and B = g(e1 / k_q):
 
-    alpha  = x_d' - k1 e1 - k_q' B                                        (eq. 21-25)
-    alpha' = x_d'' - k1 e1' - k_q'' B - k_q' (B_e e1' + B_k k_q')          (analytic)
+    alpha  = x_d' - k1 e1 - k_q' B(u),   u = e1 / k_q                       (eq. 21-25)
+    alpha' = x_d'' - k1 e1' - k_q'' B - k_q' B'(u) u',  u' = (e1' - u k_q') / k_q   (analytic)
     e2     = q' - alpha
     tau    = C0 q' + G0 + M0 alpha' - f_hat - K2 e2 - phi                  (eq. 33)
 
@@ -34,6 +34,7 @@ class VirtualControl(NamedTuple):
     dalpha: np.ndarray  # its time derivative [rad/s^2]
     e2: np.ndarray  # q' - alpha [rad/s]
     phi: np.ndarray  # dV/de1
+    u2max: float  # max_j (e1_j / k_q,j)^2: the bound is breached when it reaches 1
 
 
 class BLFController:
@@ -60,10 +61,12 @@ class BLFController:
         """alpha, alpha', e2 and phi at one instant (eqs. 21-25)."""
         e1 = q - xd
         de1 = dq - dxd
-        phi, B, B_e, B_k = self.barrier.terms(e1, kq)
-        alpha = dxd - self.k1 * e1 - dkq * B
-        dalpha = ddxd - self.k1 * de1 - ddkq * B - dkq * (B_e * de1 + B_k * dkq)
-        return VirtualControl(e1, de1, alpha, dalpha, dq - alpha, phi)
+        u, phi, B, dB, u2max = self.barrier.terms(e1, kq)
+        k1 = self.k1
+        alpha = dxd - k1 * e1 - dkq * B
+        du = (de1 - u * dkq) / kq
+        dalpha = ddxd - k1 * de1 - ddkq * B - dkq * dB * du
+        return VirtualControl(e1, de1, alpha, dalpha, dq - alpha, phi, u2max)
 
     def torque(
         self,
@@ -78,6 +81,10 @@ class BLFController:
         if f_hat is not None:
             tau -= f_hat
         return tau
+
+    def torque_from_terms(self, M: np.ndarray, nle: np.ndarray, v: VirtualControl, f_hat: np.ndarray) -> np.ndarray:
+        """Eq. 33 from M0 and C0 q' + G0 already computed at this state [N m]."""
+        return nle + M @ v.dalpha - self.K2 * v.e2 - v.phi - f_hat
 
     def lyapunov_rate(self, v: VirtualControl) -> np.ndarray:
         """dV1/dt per joint as eq. 28 states it: -k1 phi e1 + phi e2."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,14 @@ import pinocchio as pin
 
 from .exceptions import ModelError
 
-_ONE_DOF = ("JointModelR", "JointModelP", "JointModelRevolute", "JointModelPrismatic")
+
+
+class DynamicsTerms(NamedTuple):
+    """M0, C0 q' + G0 and C0 at one state. Views into Pinocchio's data: use before the next call."""
+
+    M: np.ndarray  # M0(q) [kg m^2], symmetric
+    nle: np.ndarray  # C0(q, q') q' + G0(q) [N m]
+    C: np.ndarray  # C0(q, q') [N m s]
 
 
 @dataclass(frozen=True)
@@ -69,6 +77,12 @@ class RobotModel:
         self.n: int = model.nv
         self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
         self._zero = np.zeros(self.n)
+        # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
+        # Check once, so that dynamics_terms mirrors it only where needed.
+        q = pin.neutral(model) + np.linspace(0.2, 0.9, self.n)
+        pin.computeAllTerms(model, self.data, q, np.ones(self.n))
+        self._mirror = not np.array_equal(self.data.M, self.data.M.T)
+        self._lower = np.tril_indices(self.n, -1)
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -149,6 +163,16 @@ class RobotModel:
         """M0(q) [kg m^2], symmetric (CRBA fills the upper triangle only)."""
         upper = pin.crba(self.model, self.data, q)
         return np.triu(upper) + np.triu(upper, 1).T
+
+    def dynamics_terms(self, q: np.ndarray, dq: np.ndarray) -> DynamicsTerms:
+        """M0, C0 q' + G0 and C0 at (q, q') in one Pinocchio call (computeAllTerms)."""
+        pin.computeAllTerms(self.model, self.data, q, dq)
+        d = self.data
+        M = d.M
+        if self._mirror:
+            M = M.copy()
+            M[self._lower] = M.T[self._lower]
+        return DynamicsTerms(M, d.nle, d.C)
 
     def coriolis_matrix(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """C0(q, q') [N m s] with M0' - 2 C0 skew-symmetric (Pinocchio's factorisation)."""

@@ -1,8 +1,8 @@
 """Disturbance observers: estimate the unknown torque f of M0 q'' + C0 q' + G0 = tau + f.
 
-Pure numpy. An observer gets the robot model (anything with `momentum` and
-`nonlinear_effects`), is reset at the initial state, gives its estimate f_hat at the state of
-each control step and then advances its own state over the step with the torque held.
+Pure numpy. An observer is reset at the initial state, gives its estimate f_hat at the state
+of each control step from the dynamics terms there (M0, C0 q' + G0, C0), and then advances its
+own state over the step with the torque held.
 """
 
 from __future__ import annotations
@@ -12,16 +12,19 @@ from typing import Protocol
 import numpy as np
 
 
-class Dynamics(Protocol):
-    def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
-    def nonlinear_effects(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+class Terms(Protocol):
+    """M0, C0 q' + G0 and C0 at one state (blf_pin.model.DynamicsTerms)."""
+
+    M: np.ndarray
+    nle: np.ndarray
+    C: np.ndarray
 
 
 class Observer(Protocol):
     """What the simulator needs of an observer."""
 
-    def reset(self, model: Dynamics, q0: np.ndarray, dq0: np.ndarray) -> None: ...
-    def estimate(self, model: Dynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+    def reset(self, terms: Terms, dq0: np.ndarray) -> None: ...
+    def estimate(self, terms: Terms, dq: np.ndarray) -> np.ndarray: ...
     def advance(self, tau: np.ndarray, dt: float) -> None: ...
 
 
@@ -40,19 +43,24 @@ class NonlinearObserver:
         self.kf = np.asarray(kf, dtype=float)
         self.delta = np.zeros_like(self.kf)
         self._w_base = np.zeros_like(self.kf)  # kf M0 q' - C0 q' - G0 at the last estimate
+        self._dt = -1.0
 
-    def reset(self, model: Dynamics, q0: np.ndarray, dq0: np.ndarray) -> None:
-        self.delta = -self.kf * model.momentum(q0, dq0)
+    def reset(self, terms: Terms, dq0: np.ndarray) -> None:
+        self.delta = -self.kf * (terms.M @ dq0)
+        self._dt = -1.0
 
-    def estimate(self, model: Dynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        kf_p = self.kf * model.momentum(q, dq)
-        self._w_base = kf_p - model.nonlinear_effects(q, dq)
+    def estimate(self, terms: Terms, dq: np.ndarray) -> np.ndarray:
+        kf_p = self.kf * (terms.M @ dq)
+        self._w_base = kf_p - terms.nle
         return self.delta + kf_p
 
     def advance(self, tau: np.ndarray, dt: float) -> None:
         # delta' = -kf delta - kf w,  w = tau - C0 q' - G0 + kf M0 q' held over the step
-        decay = np.exp(-self.kf * dt)
-        self.delta = decay * self.delta - (1.0 - decay) * (tau + self._w_base)
+        if dt != self._dt:
+            self._dt = dt
+            self._decay = np.exp(-self.kf * dt)
+            self._gain = 1.0 - self._decay
+        self.delta = self._decay * self.delta - self._gain * (tau + self._w_base)
 
 
 OBSERVERS = {"nonlinear": NonlinearObserver}

@@ -16,6 +16,7 @@ or if a value is not finite; the result then holds every step up to and includin
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -70,118 +71,127 @@ def simulate(
     t_grid = np.arange(steps + 1) * dt
     t_half = np.arange(2 * steps + 1) * (0.5 * dt)  # RK4 stages at t_k, t_k + dt/2, t_k + dt
 
+    # Signals depend on time only: sample them once, as lists of rows (cheap to index).
     ref = reference.sample(t_grid)
-    kq, dkq, ddkq = bound.sample_kq(t_grid)
+    kq_all, dkq_all, ddkq_all = bound.sample_kq(t_grid)
+    xd, dxd, ddxd = list(ref.value), list(ref.d1), list(ref.d2)
+    kq, dkq, ddkq = list(kq_all), list(dkq_all), list(ddkq_all)
     dist = plant.disturbance
-    a_half = dist.M0.sample(t_half).value if dist.M0 is not None else None
-    b_half = dist.C0.sample(t_half).value if dist.C0 is not None else None
-    d_half = dist.torque.sample(t_half).value if dist.torque is not None else None
+    a_half = list(dist.M0.sample(t_half).value) if dist.M0 is not None else None
+    b_half = list(dist.C0.sample(t_half).value) if dist.C0 is not None else None
+    d_half = list(dist.torque.sample(t_half).value) if dist.torque is not None else None
 
     res = SimResult.allocate(name, model.joint_names, t_grid, dt)
     res.qd[:] = ref.value
-    res.kq[:] = kq
+    res.kq[:] = kq_all
     res.center = np.array(bound.center, dtype=float)
     res.X1 = np.array(bound.X1, dtype=float)
     res.effort = np.array([j.effort for j in model.joints], dtype=float) if hasattr(model, "joints") else None
+    log_q, log_dq, log_e1, log_e2 = res.q, res.dq, res.e1, res.e2
+    log_tau, log_f, log_fhat = res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains
 
-    q = np.array(plant.q0, dtype=float)
-    dq = np.array(plant.dq0, dtype=float)
-    if observer is not None:
-        observer.reset(model, q, dq)
+    y = np.concatenate([np.asarray(plant.q0, dtype=float), np.asarray(plant.dq0, dtype=float)])
+    K = np.empty((4, 2 * n))  # RK4 stage derivatives of y = (q, q')
+    weights = np.array([1.0, 2.0, 2.0, 1.0]) * (dt / 6.0)
     zeros = np.zeros(n)
     half = 0.5 * dt
-    sixth = dt / 6.0
+    terms_at = model.dynamics_terms
     forward = model.forward_dynamics
     coriolis = model.coriolis_matrix
-    mass = model.mass_matrix
+    virtual = controller.virtual
+    torque = controller.torque_from_terms
+    if observer is not None:
+        observer.reset(terms_at(y[:n], y[n:]), y[n:])
 
-    def accel(j: int, qs: np.ndarray, vs: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        u = tau
+    def stage(j: int, ys: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """out = d/dt (q, q') at ys, with the held torque u (+ C0 b where b exists)."""
+        qs, vs = ys[:n], ys[n:]
         if b_half is not None:
             u = u + coriolis(qs, vs) @ b_half[j]
-        if d_half is not None:
-            u = u + d_half[j]
-        acc = forward(qs, vs, u)
+        out[:n] = vs
         if a_half is not None:
-            acc += a_half[j]
-        return acc
+            np.add(forward(qs, vs, u), a_half[j], out=out[n:])
+        else:
+            out[n:] = forward(qs, vs, u)
 
     wall0 = time.perf_counter()
     last = -1
-    errstate = np.errstate(all="ignore")  # non-finite values are detected and reported below
-    errstate.__enter__()
     try:
-        for k in range(steps + 1):
-            v = controller.virtual(q, dq, ref.value[k], ref.d1[k], ref.d2[k], kq[k], dkq[k], ddkq[k])
-            f_hat = observer.estimate(model, q, dq) if observer is not None else zeros
-            tau = controller.torque(model, q, dq, v, f_hat if observer is not None else None)
+        with np.errstate(all="ignore"):  # non-finite values are detected and reported below
+            for k in range(steps + 1):
+                q, dq = y[:n], y[n:]
+                terms = terms_at(q, dq)
+                v = virtual(q, dq, xd[k], dxd[k], ddxd[k], kq[k], dkq[k], ddkq[k])
+                f_hat = observer.estimate(terms, dq) if observer is not None else zeros
+                tau = torque(terms.M, terms.nle, v, f_hat)
 
-            # the disturbance acting at t_k, for the log
-            f = zeros
-            if a_half is not None:
-                f = f + mass(q) @ a_half[2 * k]
-            if b_half is not None:
-                f = f + coriolis(q, dq) @ b_half[2 * k]
-            if d_half is not None:
-                f = f + d_half[2 * k]
+                # the disturbance acting at t_k (logged), and the plant's input at stage 1
+                j0 = 2 * k
+                f = zeros
+                u_plant = tau
+                if b_half is not None:
+                    cb = terms.C @ b_half[j0]
+                    f = f + cb
+                if d_half is not None:
+                    f = f + d_half[j0]
+                if b_half is not None or d_half is not None:
+                    u_plant = tau + f
+                if a_half is not None:
+                    f = f + terms.M @ a_half[j0]
 
-            res.q[k] = q
-            res.dq[k] = dq
-            res.e1[k] = v.e1
-            res.e2[k] = v.e2
-            res.tau[k] = tau
-            res.f[k] = f
-            res.fhat[k] = f_hat
-            last = k
-            for cb in callbacks:
-                cb(k, k * dt, q, ref.value[k], v.e1, kq[k])
+                log_q[k] = q
+                log_dq[k] = dq
+                log_e1[k] = v.e1
+                log_e2[k] = v.e2
+                log_tau[k] = tau
+                log_f[k] = f
+                log_fhat[k] = f_hat
+                last = k
+                for cb_ in callbacks:
+                    cb_(k, k * dt, q, xd[k], v.e1, kq[k])
 
-            ratio = np.abs(v.e1) / kq[k]
-            if (ratio >= 1.0).any():
-                j = int(np.argmax(ratio))
-                breach = ConstraintBreach(t=k * dt, step=k, joint=res.joint_names[j], e1=float(v.e1[j]),
-                                          k_q=float(kq[k][j]))
-                if enforce:
-                    raise breach
-                if res.first_breach is None:
-                    res.first_breach = breach
-            if not (np.isfinite(tau).all() and np.isfinite(q).all() and np.isfinite(dq).all()):
-                finite = np.isfinite(tau) & np.isfinite(q) & np.isfinite(dq)
-                raise SimulationError(
-                    f"a value stopped being finite at t = {k * dt:.6g} s (step {k}), joint "
-                    f"{res.joint_names[int(np.argmin(finite))]}", t=k * dt, step=k)
-            if k == steps:
-                break
+                if not v.u2max < 1.0:  # a breach, or a non-finite state
+                    ratio = np.abs(v.e1) / kq[k]
+                    if np.isfinite(ratio).all():
+                        jb = int(np.argmax(ratio))
+                        breach = ConstraintBreach(t=k * dt, step=k, joint=res.joint_names[jb],
+                                                  e1=float(v.e1[jb]), k_q=float(kq[k][jb]))
+                        if enforce:
+                            raise breach
+                        if res.first_breach is None:
+                            res.first_breach = breach
+                if not math.isfinite(tau.sum() + y.sum()):
+                    finite = np.isfinite(tau) & np.isfinite(q) & np.isfinite(dq)
+                    raise SimulationError(
+                        f"a value stopped being finite at t = {k * dt:.6g} s (step {k}), joint "
+                        f"{res.joint_names[int(np.argmin(finite))]}", t=k * dt, step=k)
+                if k == steps:
+                    break
 
-            if observer is not None:
-                observer.advance(tau, dt)
-            # RK4 over [t_k, t_k + dt] with tau held
-            j0 = 2 * k
-            a1 = accel(j0, q, dq, tau)
-            q2 = q + half * dq
-            v2 = dq + half * a1
-            a2 = accel(j0 + 1, q2, v2, tau)
-            q3 = q + half * v2
-            v3 = dq + half * a2
-            a3 = accel(j0 + 1, q3, v3, tau)
-            q4 = q + dt * v3
-            v4 = dq + dt * a3
-            a4 = accel(j0 + 2, q4, v4, tau)
-            q = q + sixth * (dq + 2.0 * (v2 + v3) + v4)
-            dq = dq + sixth * (a1 + 2.0 * (a2 + a3) + a4)
+                if observer is not None:
+                    observer.advance(tau, dt)
+                # RK4 over [t_k, t_k + dt] with tau held; stage 1 reuses C0 b at (q_k, q'_k)
+                K[0, :n] = dq
+                if a_half is not None:
+                    np.add(forward(q, dq, u_plant), a_half[j0], out=K[0, n:])
+                else:
+                    K[0, n:] = forward(q, dq, u_plant)
+                uj = tau + d_half[j0 + 1] if d_half is not None else tau
+                stage(j0 + 1, y + half * K[0], uj, K[1])
+                stage(j0 + 1, y + half * K[1], uj, K[2])
+                stage(j0 + 2, y + dt * K[2], tau + d_half[j0 + 2] if d_half is not None else tau, K[3])
+                y = y + weights @ K
     except SimulationError as failure:
         res.failure = failure
     finally:
-        errstate.__exit__(None, None, None)
         res.wall_time_s = time.perf_counter() - wall0
         res.truncate(last + 1)
-        for cb in callbacks:
-            close = getattr(cb, "close", None)
+        for cb_ in callbacks:
+            close = getattr(cb_, "close", None)
             if close is not None:
                 close()
     return res
-
 
 def run(
     scenario: Scenario,

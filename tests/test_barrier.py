@@ -106,7 +106,7 @@ def test_B_partials_match_finite_differences(name):
     k = rng.uniform(0.05, 2.0, 50)
     e = rng.uniform(-0.9, 0.9, 50) * k
     step = 1e-6 * k
-    _, _, B_e, B_k = b.terms(e, k)
+    B_e, B_k = b.partials(e, k)
     fd_e = (b.terms(e + step, k).B - b.terms(e - step, k).B) / (2 * step)
     fd_k = (b.terms(e, k + step).B - b.terms(e, k - step).B) / (2 * step)
     np.testing.assert_allclose(B_e, fd_e, rtol=1e-5, atol=1e-8)
