@@ -120,6 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("blf-pin: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
+        sys.stderr.close()
+        return EXIT_OK
 
 
 if __name__ == "__main__":  # pragma: no cover

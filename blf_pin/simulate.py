@@ -161,12 +161,11 @@ def simulate(
                             raise breach
                         if res.first_breach is None:
                             res.first_breach = breach
-                if not math.isfinite(tau.sum() + y.sum()):
-                    finite = np.isfinite(tau) & np.isfinite(q) & np.isfinite(dq)
-                    raise SimulationError(
-                        f"a value stopped being finite at t = {k * dt:.6g} s (step {k}), joint "
-                        f"{res.joint_names[int(np.argmin(finite))]}", t=k * dt, step=k)
+                    else:
+                        _raise_non_finite(res, k, dt)
                 if k == steps:
+                    if not math.isfinite(tau.sum() + dq.sum()):
+                        _raise_non_finite(res, k, dt)
                     break
 
                 if observer is not None:
@@ -192,6 +191,23 @@ def simulate(
             if close is not None:
                 close()
     return res
+
+def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:
+    """A non-finite q at step k (or tau, dq at the last one): name the first step and joint.
+
+    A non-finite tau or q' at step k makes q at step k + 1 non-finite, so checking q (through
+    the barrier's u^2 max) every step finds it one step later at no cost per step.
+    """
+    for i in (k - 1, k):
+        if i < 0:
+            continue
+        finite = np.isfinite(res.tau[i]) & np.isfinite(res.q[i]) & np.isfinite(res.dq[i])
+        if not finite.all():
+            joint = res.joint_names[int(np.argmin(finite))]
+            raise SimulationError(f"a value stopped being finite at t = {i * dt:.6g} s (step {i}), joint {joint}",
+                                  t=i * dt, step=i)
+    raise SimulationError(f"a value stopped being finite at t = {k * dt:.6g} s (step {k})", t=k * dt, step=k)
+
 
 def run(
     scenario: Scenario,
