@@ -5,7 +5,7 @@ from __future__ import annotations
 import mpmath as mp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from blf_pin.barrier import BARRIERS, ImprovedLog, Log, dh, h, make_barrier
@@ -57,6 +57,7 @@ def test_h_at_zero_and_odd():
 def test_theorem1_bounds(k, frac):
     # e^2/2 <= V1 <= k^2 e^2 / (2 (k^2 - e^2)); 1e-12 relative slack for rounding.
     e = frac * k
+    assume(abs(e) > 1e-150)  # e^2 must not be subnormal, where relative precision is lost
     V = ImprovedLog().value(np.array([e]), np.array([k]))[0]
     lower = e * e / 2
     upper = k * k * e * e / (2 * (k * k - e * e))
