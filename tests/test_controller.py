@@ -112,8 +112,8 @@ def test_torque_is_eq33(two_link):
 def test_observer_starts_at_zero(two_link):
     obs = NonlinearObserver(np.array([20.0, 20.0]))
     q0, dq0 = np.array([0.1, 0.2]), np.array([0.5, -0.3])
-    obs.reset(two_link, q0, dq0)
-    np.testing.assert_allclose(obs.estimate(two_link, q0, dq0), 0.0, atol=1e-15)
+    obs.reset(two_link.dynamics_terms(q0, dq0), dq0)
+    np.testing.assert_allclose(obs.estimate(two_link.dynamics_terms(q0, dq0), dq0), 0.0, atol=1e-15)
 
 
 def test_observer_converges_to_a_constant_disturbance():
