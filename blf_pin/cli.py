@@ -52,6 +52,8 @@ def metrics_table(metrics: dict) -> str:
     cols = [("joint", "name"), ("max|e1| [rad]", "max_abs_e1"), ("max|e1|/kq", "max_e1_over_kq"),
             ("rms e1 [rad]", "rms_e1"), (f"rms e1 t>{metrics['transient_s']:g}s", "rms_e1_after_transient"),
             ("rms e2 [rad/s]", "rms_e2"), ("max|tau| [N m]", "max_abs_tau")]
+    if any(j.get("max_abs_tau_over_effort") is not None for j in metrics["joints"]):
+        cols.append(("max|tau|/effort", "max_abs_tau_over_effort"))
     rows = [[h for h, _ in cols]] + [[_fmt(j.get(k)) for _, k in cols] for j in metrics["joints"]]
     widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
     return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))

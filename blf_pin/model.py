@@ -57,14 +57,16 @@ class RobotModel:
         *,
         source: str = "",
         package_dirs: Sequence[str] = (),
+        joint_types: Mapping[str, str] | None = None,
     ) -> None:
         for joint in list(model.joints)[1:]:
             if joint.nq != 1 or joint.nv != 1:
                 name = model.names[joint.id]
+                kind = (joint_types or {}).get(name, joint.shortname())
                 raise ModelError(
-                    f"{source or model.name}: joint '{name}' ({joint.shortname()}) has "
-                    f"nq = {joint.nq}, nv = {joint.nv}; blf-pin supports 1-DoF revolute and "
-                    "prismatic joints only (lock it or change it in the URDF)"
+                    f"{source or model.name}: joint '{name}' is {kind} ({joint.shortname()}, "
+                    f"nq = {joint.nq}, nv = {joint.nv}); blf-pin supports 1-DoF revolute, continuous and "
+                    "prismatic joints: lock it (robot.locked_joints) or change it in the URDF"
                 )
         if model.nv == 0:
             raise ModelError(f"{source or model.name}: the model has no actuated joint")
@@ -75,6 +77,7 @@ class RobotModel:
         self.source = source
         self.package_dirs = tuple(package_dirs)
         self.n: int = model.nv
+        self.warnings: tuple[str, ...] = ()
         self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
         self._zero = np.zeros(self.n)
         # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
@@ -98,28 +101,32 @@ class RobotModel:
 
         `lock` removes joints (held at neutral, or at the given values) by buildReducedModel.
         """
-        path = Path(path)
-        if not path.is_file():
-            raise ModelError(f"URDF file not found: {path}")
+        from .urdf import read_urdf
+
         dirs = [str(p) for p in package_dirs]
+        source = read_urdf(path, dirs)
+        path = source.path
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            model = pin.buildModelFromXML(source.xml)
         except (RuntimeError, ValueError) as error:
             first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-            raise ModelError(f"{path}: Pinocchio cannot parse this URDF: {first}") from error
-        visual = collision = None
-        try:
-            visual = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.VISUAL, package_dirs=dirs)
-            collision = pin.buildGeomFromUrdf(model, str(path), pin.GeometryType.COLLISION, package_dirs=dirs)
-        except (RuntimeError, ValueError):
-            # Geometry only serves the viewer; dynamics do not need it. The viewer reports
-            # the missing meshes when it is asked to show them.
-            visual = collision = None
+            raise ModelError(f"{path}: Pinocchio cannot build this URDF: {first}") from None
+        model.name = model.name or path.stem
+        geometry = []
+        for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
+            try:  # geometry only serves the viewer; missing meshes were reported by read_urdf
+                geometry.append(pin.buildGeomFromUrdfString(model, source.xml, kind, package_dirs=dirs))
+            except (RuntimeError, ValueError):
+                geometry.append(None)
+        visual, collision = geometry
         if lock:
             model, visual, collision = _reduce(model, visual, collision, lock, str(path))
         if gravity is not None:
             model.gravity.linear = np.asarray(gravity, dtype=float)
-        return cls(model, visual, collision, source=str(path), package_dirs=dirs)
+        robot = cls(model, visual, collision, source=str(path), package_dirs=dirs,
+                    joint_types=source.joint_types)
+        robot.warnings = source.warnings
+        return robot
 
     def _joint_info(self, j: int) -> JointInfo:
         m = self.model
@@ -128,7 +135,7 @@ class RobotModel:
         iq, iv = joint.idx_q, joint.idx_v
 
         def finite_or(value: float, default: float) -> float:
-            # Pinocchio stores "no limit" as +-max double.
+            # "no limit": +-max double (Pinocchio) or +-1e300 (continuous joints, blf_pin.urdf)
             return default if not np.isfinite(value) or abs(value) >= 1e300 else float(value)
 
         return JointInfo(

@@ -127,6 +127,7 @@ class SimResult:
                 "t": breach.t, "step": breach.step, "joint": breach.joint,
                 "abs_e1": abs(breach.e1), "k_q": breach.k_q, "by": abs(breach.e1) - breach.k_q},
             "failure": None if self.failure is None else str(self.failure),
+            "csv_joints": {str(j + 1): name for j, name in enumerate(self.joint_names)},  # q_1 -> joint name
             "joints": joints,
         }
 
@@ -146,4 +147,5 @@ def _max(x: np.ndarray) -> float | None:
 
 
 def _rms(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)] if x.size else x  # a run stopped by a breach may end on a non-finite row
     return float(np.sqrt(np.mean(x * x))) if x.size else None

@@ -246,7 +246,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     version = top.get("version", FORMAT_VERSION)
     if version != FORMAT_VERSION:
         raise ctx.error("version", f"this blf-pin reads scenario format {FORMAT_VERSION}, got {_show(version)}")
-    for key in ("robot", "initial", "reference", "controller"):
+    for key in ("robot", "reference", "controller"):
         if key not in top:
             raise ctx.error(key, "missing (required)")
     name = top.get("name", Path(file).stem)
@@ -256,7 +256,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     robot, robot_resolved = _robot(ctx, top["robot"], Path(base_dir))
     ctx.names = robot.joint_names
     n = robot.n
-    warnings: list[str] = []
+    warnings: list[str] = list(robot.warnings)
 
     duration = _number(ctx, "duration", top.get("duration", 20.0), positive=True)
     dt = _number(ctx, "dt", top.get("dt", 1e-3), positive=True)
@@ -327,7 +327,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
                                          f"URDF limits [{lower[i]:.6g}, {upper[i]:.6g}]")
 
     # ---- initial state
-    init = _mapping(ctx, "initial", top["initial"], _INITIAL)
+    init = _mapping(ctx, "initial", top.get("initial") or {}, _INITIAL)
     q0 = _vector(ctx, "initial.q", init["q"], defaults=ref_s.value[0]) if "q" in init else ref_s.value[0].copy()
     dq0 = _vector(ctx, "initial.dq", init.get("dq", 0.0), default=0.0)
     e0 = np.abs(q0 - ref_s.value[0])
@@ -348,7 +348,14 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
         hint = f"did you mean '{close[0]}'? " if close else ""
         raise ctx.error("controller.barrier", f"unknown barrier {_show(barrier)}; {hint}known: {', '.join(BARRIERS)}")
     k1 = _vector(ctx, "controller.k1", c["k1"], positive=True)
-    K2 = _vector(ctx, "controller.K2", c["K2"], positive=True)
+    K2_in = c["K2"]
+    if isinstance(K2_in, Mapping) and list(K2_in) == ["scale_by_inertia"]:
+        # K2_j = w / (M0(q0)^-1)_jj: w [1/s] times joint j's effective inertia, so that every
+        # diagonal entry of dt M0^-1 K2 is dt w and its largest eigenvalue at most n dt w
+        w = _number(ctx, "controller.K2.scale_by_inertia", K2_in["scale_by_inertia"], positive=True)
+        K2 = w / np.diag(np.linalg.inv(robot.mass_matrix(q0)))
+    else:
+        K2 = _vector(ctx, "controller.K2", K2_in, positive=True)
     if np.any(K2 <= 0.5):
         warnings.append(f"{file}: controller.K2 = {K2.tolist()}: eq. 37 needs K2 > 1/2 per joint; "
                         "stability is not guaranteed")
@@ -366,13 +373,13 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
         if np.any(kf <= 0.5):
             warnings.append(f"{file}: observer.kf = {kf.tolist()}: eq. 37 needs kf > 1/2 per joint; "
                             "stability is not guaranteed")
-    lam = robot.min_inertia_eigenvalue(q0)
-    ratio = float(dt * np.max(K2) / lam)
-    if ratio > SAMPLED_DATA_SAFE_FRACTION * SAMPLED_DATA_LIMIT:
+    rho, lam = sampled_data_ratio(robot, q0, K2, dt)
+    if rho > SAMPLED_DATA_SAFE_FRACTION * SAMPLED_DATA_LIMIT:
         warnings.append(
-            f"{file}: controller.K2 = {float(np.max(K2)):.6g} with dt = {dt:.6g} s: dt K2 / lambda_min(M0(q0)) = "
-            f"{ratio:.3g} (lambda_min = {lam:.4g} kg m^2): the zero-order-hold velocity error evolves as "
-            f"e2[k+1] = (1 - {ratio:.3g}) e2[k] and diverges above {SAMPLED_DATA_LIMIT:g}; lower K2 or dt")
+            f"{file}: controller.K2 = {K2.tolist()} with dt = {dt:.6g} s: the zero-order-hold velocity error evolves "
+            f"as e2[k+1] = (I - dt M0^-1 K2) e2[k], whose largest eigenvalue of dt M0^-1 K2 at q0 is {rho:.3g} "
+            f"(dt K2 / lambda_min(M0(q0)) for a scalar K2; lambda_min = {lam:.4g} kg m^2); it diverges above "
+            f"{SAMPLED_DATA_LIMIT:g}: lower K2 on the light joints, or dt")
 
     # ---- disturbance
     dist_in = top.get("disturbance")
@@ -414,6 +421,18 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
         observer_type=observer_type, disturbance=dist, compare_barriers=tuple(barriers),
         resolved=resolved, warnings=tuple(warnings),
     )
+
+
+def sampled_data_ratio(robot: RobotModel, q: np.ndarray, K2: np.ndarray, dt: float) -> tuple[float, float]:
+    """Largest eigenvalue of dt M0(q)^-1 K2 (K2 diagonal) and lambda_min(M0(q)).
+
+    With a zero-order hold the velocity-error loop is e2[k+1] = (I - dt M0^-1 K2) e2[k]: it
+    diverges when this exceeds 2. For a scalar K2 it is dt K2 / lambda_min(M0).
+    """
+    M = robot.mass_matrix(q)
+    root = np.sqrt(K2)
+    S = dt * root[:, None] * np.linalg.inv(M) * root[None, :]
+    return float(np.linalg.eigvalsh(0.5 * (S + S.T))[-1]), float(np.linalg.eigvalsh(M)[0])
 
 
 def _robot(ctx: _Ctx, value: Any, base_dir: Path) -> tuple[RobotModel, dict[str, Any]]:

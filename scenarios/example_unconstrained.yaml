@@ -26,7 +26,8 @@ constraint:                    # |q - center| < k_c(t); the error bound is k_q =
 controller:
   barrier: improved_log        # improved_log (the paper's), log, tan, quadratic
   k1: 2.0                      # [1/s]
-  K2: 15.0                     # [1/s], eq. 37 needs K2 > 1/2
+  K2: 15.0                     # eq. 37 needs K2 > 1/2; or {scale_by_inertia: w}: K2_j = w / (M0(q0)^-1)_jj
+                               # (w [1/s]; keeps dt M0^-1 K2 well below the zero-order-hold limit 2)
 observer:                      # eq. 30; omit or null for none
   kf: 15.0                     # [1/s], eq. 37 needs kf > 1/2
 disturbance:                   # f = M0(q) a(t) + C0(q, dq) b(t) + torque(t); each part optional

@@ -148,7 +148,7 @@ def test_gains_breaking_eq37_run_with_a_warning(tmp_path, capsys):
 def test_sampled_data_warning(tmp_path, capsys):
     data = _case2(dt=0.002, duration=0.1)
     code, _, err = _run(["check", _write(tmp_path, data)], capsys)
-    assert code == 0 and "dt K2 / lambda_min(M0(q0))" in err
+    assert code == 0 and "dt K2 / lambda_min(M0(q0))" in err and "diverges above 2" in err
 
 
 def test_breach_in_discrete_time_exits_1_and_keeps_what_was_computed(tmp_path, capsys):
