@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from . import __version__  # noqa: F401 (re-exported by --version)
 from .exceptions import BlfError, ModelError, ScenarioError, SimulationError

@@ -45,7 +45,7 @@ class SimResult:
     @classmethod
     def allocate(cls, name: str, joint_names: tuple[str, ...], t: np.ndarray, dt: float) -> SimResult:
         n = len(joint_names)
-        arrays = {s: np.full((t.size, n), np.nan) for s in SIGNALS}
+        arrays: dict[str, Any] = {s: np.full((t.size, n), np.nan) for s in SIGNALS}
         return cls(name=name, joint_names=tuple(joint_names), dt=dt, t=t.copy(), planned_steps=t.size, **arrays)
 
     def truncate(self, rows: int) -> None:

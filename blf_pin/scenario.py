@@ -170,7 +170,7 @@ def _vector(ctx: _Ctx, key: str, value: Any, *, default: float | None = None,
         missing = [name for name in ctx.names if name not in value]
         if missing and base is None:
             raise ctx.error(key, f"missing joints {missing}: give every joint, or a scalar or a list")
-        items = [value[name] if name in value else base[i] for i, name in enumerate(ctx.names)]
+        items = [value[name] if name in value else base[i] for i, name in enumerate(ctx.names)]  # type: ignore[index]
     else:
         raise ctx.error(key, f"expected a number, a list of {n} numbers or a map joint -> number, "
                              f"got {_show(value)}")
@@ -285,8 +285,9 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
         bad = np.flatnonzero(kc_value <= 0)
         if bad.size:
             i = int(bad[0])
+            half_range = 0.5 * (upper[i] - lower[i])
             raise ctx.error("constraint.margin", f"margin {margin[i]} leaves no range for joint "
-                                                 f"{robot.joint_names[i]} (half range {0.5 * (upper[i] - lower[i]):.6g})")
+                                                 f"{robot.joint_names[i]} (half range {half_range:.6g})")
         k_c = Sinusoid.constant(kc_value, n)
     else:
         if "margin" in cons:
@@ -305,7 +306,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
         np.abs(ref.offset - center) + np.abs(ref.amplitude)
     if np.any(X1 < 0):
         i = int(np.argmax(X1 < 0))
-        raise ctx.error(f"constraint.X1", f"must be >= 0, got {X1[i]} for joint {ctx.names[i]}")
+        raise ctx.error("constraint.X1", f"must be >= 0, got {X1[i]} for joint {ctx.names[i]}")
     over = deviation - X1
     if np.any(over > _ASSUMPTION4_TOL):
         i = int(np.argmax(over))

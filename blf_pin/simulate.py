@@ -31,6 +31,7 @@ from .result import SimResult
 from .signals import Bound, Disturbance, Sinusoid
 
 if TYPE_CHECKING:
+    from .model import RobotModel
     from .scenario import Scenario
 
 StepCallback = Callable[[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
@@ -40,7 +41,7 @@ StepCallback = Callable[[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndar
 class Plant:
     """What simulate() integrates: the model and its initial state."""
 
-    model: object  # RobotModel (duck-typed: forward/inverse dynamics, matrices)
+    model: RobotModel
     q0: np.ndarray
     dq0: np.ndarray
     disturbance: Disturbance = field(default_factory=Disturbance)
@@ -86,7 +87,7 @@ def simulate(
     res.kq[:] = kq_all
     res.center = np.array(bound.center, dtype=float)
     res.X1 = np.array(bound.X1, dtype=float)
-    res.effort = np.array([j.effort for j in model.joints], dtype=float) if hasattr(model, "joints") else None
+    res.effort = np.array([j.effort for j in model.joints], dtype=float)
     log_q, log_dq, log_e1, log_e2 = res.q, res.dq, res.e1, res.e2
     log_tau, log_f, log_fhat = res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains

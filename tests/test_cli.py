@@ -170,3 +170,10 @@ def test_console_script_has_no_traceback(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "blf_pin", "check", str(path)], capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "controller.K2" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_every_exported_name_resolves():
+    import blf_pin
+
+    for name in blf_pin.__all__:
+        assert getattr(blf_pin, name) is not None, name

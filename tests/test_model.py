@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from reference import TWO_LINK, closed_form_C, closed_form_G, closed_form_M
 
 from blf_pin.exceptions import ModelError
 from blf_pin.model import RobotModel, load_robot
-
-from reference import TWO_LINK, closed_form_C, closed_form_G, closed_form_M
 
 RNG = np.random.default_rng(20231)
 STATES = [(RNG.uniform(-np.pi, np.pi, 2), RNG.uniform(-5, 5, 2)) for _ in range(120)]
