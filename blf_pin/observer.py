@@ -15,9 +15,12 @@ import numpy as np
 class Terms(Protocol):
     """M0, C0 q' + G0 and C0 at one state (blf_pin.model.DynamicsTerms)."""
 
-    M: np.ndarray
-    nle: np.ndarray
-    C: np.ndarray
+    @property
+    def M(self) -> np.ndarray: ...
+    @property
+    def nle(self) -> np.ndarray: ...
+    @property
+    def C(self) -> np.ndarray: ...
 
 
 class Observer(Protocol):
