@@ -105,17 +105,25 @@ def simulate(
     if observer is not None:
         observer.reset(terms_at(y[:n], y[n:]), y[n:])
 
-    def stage(j: int, ys: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
-        """out = d/dt (q, q') at ys, with the held torque u (+ C0 b where b exists)."""
-        qs, vs = ys[:n], ys[n:]
+    def plant_input(j: int, qs: np.ndarray, vs: np.ndarray, tau: np.ndarray, C: np.ndarray | None = None):
+        """tau + C0(q, q') b(t_j) + d(t_j): what ABA takes (the M0 a part is added to q'')."""
+        u = tau
         if b_half is not None:
-            u = u + coriolis(qs, vs) @ b_half[j]
+            u = u + (coriolis(qs, vs) if C is None else C) @ b_half[j]
+        if d_half is not None:
+            u = u + d_half[j]
+        return u
+
+    def derivative(j: int, ys: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """out = d/dt (q, q') at ys = (q, q') and time t_j, for the plant input u."""
+        qs, vs = ys[:n], ys[n:]
         out[:n] = vs
         if a_half is not None:
             np.add(forward(qs, vs, u), a_half[j], out=out[n:])
         else:
             out[n:] = forward(qs, vs, u)
 
+    later_stages = ((half, 1, 0), (half, 1, 1), (dt, 2, 2))  # (step, half-step index, previous stage)
     wall0 = time.perf_counter()
     last = -1
     try:
@@ -127,17 +135,10 @@ def simulate(
                 f_hat = observer.estimate(terms, dq) if observer is not None else zeros
                 tau = torque(terms.M, terms.nle, v, f_hat)
 
-                # the disturbance acting at t_k (logged), and the plant's input at stage 1
+                # the plant's input over the first RK4 stage, and the disturbance acting at t_k
                 j0 = 2 * k
-                f = zeros
-                u_plant = tau
-                if b_half is not None:
-                    cb = terms.C @ b_half[j0]
-                    f = f + cb
-                if d_half is not None:
-                    f = f + d_half[j0]
-                if b_half is not None or d_half is not None:
-                    u_plant = tau + f
+                u0 = plant_input(j0, q, dq, tau, terms.C)
+                f = u0 - tau if u0 is not tau else zeros
                 if a_half is not None:
                     f = f + terms.M @ a_half[j0]
 
@@ -171,16 +172,11 @@ def simulate(
 
                 if observer is not None:
                     observer.advance(tau, dt)
-                # RK4 over [t_k, t_k + dt] with tau held; stage 1 reuses C0 b at (q_k, q'_k)
-                K[0, :n] = dq
-                if a_half is not None:
-                    np.add(forward(q, dq, u_plant), a_half[j0], out=K[0, n:])
-                else:
-                    K[0, n:] = forward(q, dq, u_plant)
-                uj = tau + d_half[j0 + 1] if d_half is not None else tau
-                stage(j0 + 1, y + half * K[0], uj, K[1])
-                stage(j0 + 1, y + half * K[1], uj, K[2])
-                stage(j0 + 2, y + dt * K[2], tau + d_half[j0 + 2] if d_half is not None else tau, K[3])
+                # RK4 over [t_k, t_k + dt] with tau held; stage 1 reuses C0 at (q_k, q'_k)
+                derivative(j0, y, u0, K[0])
+                for h_step, dj, prev in later_stages:
+                    ys = y + h_step * K[prev]
+                    derivative(j0 + dj, ys, plant_input(j0 + dj, ys[:n], ys[n:], tau), K[prev + 1])
                 y = y + weights @ K
     except SimulationError as failure:
         res.failure = failure
@@ -192,6 +188,7 @@ def simulate(
             if close is not None:
                 close()
     return res
+
 
 def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:
     """A non-finite q at step k (or tau, dq at the last one): name the first step and joint.
