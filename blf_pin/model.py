@@ -21,11 +21,11 @@ from .exceptions import ModelError
 
 
 class DynamicsTerms(NamedTuple):
-    """M0, C0 q' + G0 and C0 at one state. Views into Pinocchio's data: use before the next call."""
+    """M0, C0 q' + G0 and C0 at one state."""
 
     M: np.ndarray  # M0(q) [kg m^2], symmetric
     nle: np.ndarray  # C0(q, q') q' + G0(q) [N m]
-    C: np.ndarray  # C0(q, q') [N m s]
+    C: np.ndarray | None  # C0(q, q') [N m s], None when not asked for
 
 
 @dataclass(frozen=True)
@@ -82,8 +82,8 @@ class RobotModel:
         # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
         # Check once, so that dynamics_terms mirrors it only where needed.
         q = pin.neutral(model) + np.linspace(0.2, 0.9, self.n)
-        pin.computeAllTerms(model, self.data, q, np.ones(self.n))
-        self._mirror = not np.array_equal(self.data.M, self.data.M.T)
+        M = pin.crba(model, self.data, q)
+        self._mirror = not np.array_equal(M, M.T)
         self._lower = np.tril_indices(self.n, -1)
 
     # ----------------------------------------------------------------- construction
@@ -170,15 +170,20 @@ class RobotModel:
         upper = pin.crba(self.model, self.data, q)
         return np.triu(upper) + np.triu(upper, 1).T
 
-    def dynamics_terms(self, q: np.ndarray, dq: np.ndarray) -> DynamicsTerms:
-        """M0, C0 q' + G0 and C0 at (q, q') in one Pinocchio call (computeAllTerms)."""
-        pin.computeAllTerms(self.model, self.data, q, dq)
-        d = self.data
-        M = d.M
+    def dynamics_terms(self, q: np.ndarray, dq: np.ndarray, coriolis: bool = True) -> DynamicsTerms:
+        """M0 (CRBA), C0 q' + G0 (RNEA) and, if asked, C0 (computeCoriolisMatrix) at (q, q').
+
+        (computeAllTerms would give M0 and C0 q' + G0 in one call, but it leaves data.C as it
+        was: C0 needs its own call.) Without `coriolis`, C is None.
+        """
+        m, d = self.model, self.data
+        M = pin.crba(m, d, q)
         if self._mirror:
             M = M.copy()
             M[self._lower] = M.T[self._lower]
-        return DynamicsTerms(M, d.nle, d.C)
+        nle = pin.nonLinearEffects(m, d, q, dq)
+        C = pin.computeCoriolisMatrix(m, d, q, dq) if coriolis else None
+        return DynamicsTerms(M, nle, C)
 
     def coriolis_matrix(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """C0(q, q') [N m s] with M0' - 2 C0 skew-symmetric (Pinocchio's factorisation)."""

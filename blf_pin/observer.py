@@ -20,7 +20,7 @@ class Terms(Protocol):
     @property
     def nle(self) -> np.ndarray: ...
     @property
-    def C(self) -> np.ndarray: ...
+    def C(self) -> np.ndarray | None: ...
 
 
 class Observer(Protocol):
@@ -66,4 +66,37 @@ class NonlinearObserver:
         self.delta = self._decay * self.delta - self._gain * (tau + self._w_base)
 
 
-OBSERVERS = {"nonlinear": NonlinearObserver}
+class MomentumObserver:
+    """Generalised-momentum observer (De Luca and Mattone), kf diagonal [1/s]:
+
+        p = M0(q) q',   r = kf (p - p(0) - integral_0^t (tau + C0^T q' - G0 + r) ds)
+
+    Since M0' = C0 + C0^T (Pinocchio's C0), p' = tau + f + C0^T q' - G0, so r' = kf (f - r)
+    exactly, whatever M0(q) does: no bias from M0' q' (compare eq. 30). The integral is
+    advanced once per step with tau, q and q' held (rectangle rule). f_hat = r.
+    """
+
+    needs_coriolis = True  # the simulator then passes C0 in the terms
+
+    def __init__(self, kf: np.ndarray) -> None:
+        self.kf = np.asarray(kf, dtype=float)
+        self._p0 = np.zeros_like(self.kf)
+        self._integral = np.zeros_like(self.kf)
+        self._rate = np.zeros_like(self.kf)  # C0^T q' - G0 + r at the last estimate
+
+    def reset(self, terms: Terms, dq0: np.ndarray) -> None:
+        self._p0 = terms.M @ dq0
+        self._integral = np.zeros_like(self.kf)
+
+    def estimate(self, terms: Terms, dq: np.ndarray) -> np.ndarray:
+        C = terms.C
+        assert C is not None, "MomentumObserver needs C0 in the dynamics terms"
+        r = self.kf * (terms.M @ dq - self._p0 - self._integral)
+        self._rate = C.T @ dq - (terms.nle - C @ dq) + r  # C0^T q' - G0 + r
+        return r
+
+    def advance(self, tau: np.ndarray, dt: float) -> None:
+        self._integral = self._integral + dt * (tau + self._rate)
+
+
+OBSERVERS = {"nonlinear": NonlinearObserver, "momentum": MomentumObserver}

@@ -102,8 +102,9 @@ def simulate(
     coriolis = model.coriolis_matrix
     virtual = controller.virtual
     torque = controller.torque_from_terms
+    need_C = b_half is not None or getattr(observer, "needs_coriolis", False)
     if observer is not None:
-        observer.reset(terms_at(y[:n], y[n:]), y[n:])
+        observer.reset(terms_at(y[:n], y[n:], need_C), y[n:])
 
     def plant_input(j: int, qs: np.ndarray, vs: np.ndarray, tau: np.ndarray, C: np.ndarray | None = None):
         """tau + C0(q, q') b(t_j) + d(t_j): what ABA takes (the M0 a part is added to q'')."""
@@ -130,7 +131,7 @@ def simulate(
         with np.errstate(all="ignore"):  # non-finite values are detected and reported below
             for k in range(steps + 1):
                 q, dq = y[:n], y[n:]
-                terms = terms_at(q, dq)
+                terms = terms_at(q, dq, need_C)
                 v = virtual(q, dq, xd[k], dxd[k], ddxd[k], kq[k], dkq[k], ddkq[k])
                 f_hat = observer.estimate(terms, dq) if observer is not None else zeros
                 tau = torque(terms.M, terms.nle, v, f_hat)

@@ -28,7 +28,9 @@ controller:
   k1: 2.0                      # [1/s]
   K2: 15.0                     # eq. 37 needs K2 > 1/2; or {scale_by_inertia: w}: K2_j = w / (M0(q0)^-1)_jj
                                # (w [1/s]; keeps dt M0^-1 K2 well below the zero-order-hold limit 2)
-observer:                      # eq. 30; omit or null for none
+observer:                      # omit or null for none
+  type: nonlinear              # nonlinear: the paper's eq. 30 (default); momentum: generalised-momentum
+                               # observer, exact when M0(q) varies (eq. 30 is biased by M0' q' then)
   kf: 15.0                     # [1/s], eq. 37 needs kf > 1/2
 disturbance:                   # f = M0(q) a(t) + C0(q, dq) b(t) + torque(t); each part optional
   torque: {offset: [0.5, -0.2], amplitude: 0.3, frequency: 2.0}  # [N m]

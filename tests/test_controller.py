@@ -150,3 +150,32 @@ def test_sinusoid_derivatives_and_broadcast():
     assert s.amplitude.tolist() == [0.3, 0.3]
     inf = Sinusoid.constant(np.inf, 2).sample(t)
     assert np.all(np.isinf(inf.value)) and np.all(inf.d1 == 0) and np.all(inf.d2 == 0)
+
+
+def _fast_motion(observer_type: str, dt: float = 1e-3):
+    return scenario_from_dict({
+        "name": "fast_motion", "robot": {"urdf": "../urdf/two_link.urdf"}, "duration": 4.0, "dt": dt,
+        "reference": {"amplitude": [0.8, 1.2], "frequency": [2.0, 3.0]},
+        "constraint": {"k_c": 2.0},
+        "controller": {"k1": 5.0, "K2": 10.0},
+        "observer": {"type": observer_type, "kf": 20.0},
+        "disturbance": {"torque": [0.8, -0.4]},
+    }, base_dir=SCENARIOS)
+
+
+def test_eq30_is_biased_by_configuration_dependent_inertia_and_the_momentum_observer_is_not():
+    # DESIGN.md: eq. 30's proof treats M0 as constant; with fast motion of the 2-link arm
+    # (q2' up to 3.6 rad/s) its estimate of a constant f is off by ~0.2 N m whatever dt is,
+    # while the generalised-momentum observer (r' = kf (f - r) exactly) is off by O(dt) only.
+    late = slice(2000, None)  # t >= 2 s at 1 ms
+    errors = {}
+    for typ in ("nonlinear", "momentum"):
+        r = run(_fast_motion(typ))
+        assert r.completed
+        errors[typ] = np.max(np.abs(r.fhat[late] - r.f[late]))
+    assert errors["nonlinear"] > 0.1
+    assert errors["momentum"] < 0.01
+    # and the momentum observer's residual is the step's: a quarter of dt, a quarter of it
+    r = run(_fast_motion("momentum", dt=2.5e-4))
+    fine = np.max(np.abs(r.fhat[8000:] - r.f[8000:]))
+    assert fine < 0.4 * errors["momentum"]

@@ -79,3 +79,22 @@ def test_locked_joints_reduce_the_model():
     assert panda.n == 7
     with pytest.raises(ModelError, match="does not exist; joints are"):
         load_robot(example="panda", locked_joints=["panda_fingerjoint1"])
+
+
+@pytest.mark.parametrize("robot_args", [dict(urdf=TWO_LINK), dict(example="panda")], ids=["two_link", "panda"])
+def test_dynamics_terms_are_those_of_the_state_asked_for(robot_args):
+    # The hot loop's one-call terms must be M0, C0 q' + G0 and C0 at (q, q'), whatever was
+    # computed before (Pinocchio's data is shared: computeAllTerms, for one, leaves data.C stale).
+    robot = load_robot(**robot_args)
+    rng = np.random.default_rng(17)
+    h = 1e-6
+    for _ in range(10):
+        q, dq = rng.uniform(-1, 1, robot.n), rng.uniform(-3, 3, robot.n)
+        robot.coriolis_matrix(q + 0.5, dq - 1.0)  # leave other values in the data
+        robot.mass_matrix(q - 0.3)
+        M, nle, C = (np.array(x) for x in robot.dynamics_terms(q, dq))
+        np.testing.assert_allclose(M, robot.mass_matrix(q), atol=1e-12)
+        np.testing.assert_allclose(nle, C @ dq + robot.gravity_torque(q), atol=1e-10)
+        Mdot = (robot.mass_matrix(q + h * dq) - robot.mass_matrix(q - h * dq)) / (2 * h)
+        np.testing.assert_allclose(Mdot, C + C.T, atol=1e-7)  # Pinocchio's C0: M0' = C0 + C0^T
+    assert robot.dynamics_terms(q, dq, coriolis=False).C is None
