@@ -168,3 +168,77 @@ class RobotModel:
     def min_inertia_eigenvalue(self, q: np.ndarray) -> float:
         """lambda_min(M0(q)) [kg m^2], for the sampled-data gain check."""
         return float(np.linalg.eigvalsh(self.mass_matrix(q))[0])
+
+    # ---- viewer support (pinocchio.visualize) ----
+    # Used by blf_pin.viewer only. pinocchio.visualize (and through it meshcat) is imported
+    # lazily, so the dynamics never need the viewer's dependencies.
+    #
+    # Scene layout: every visual hangs, at its fixed placement relative to its parent joint,
+    # under the node `<root>/<joint name>` (`<root>/universe` for the fixed base). A frame of
+    # the animation is then one transform per joint (oMi), not one per visual.
+    def meshcat_node_names(self, root_node_name: str) -> tuple[str, ...]:
+        """Node per moving joint, model order: `<root>/<joint name>` ('/' replaced by '_')."""
+        return tuple(f"{root_node_name}/{name.replace('/', '_')}" for name in self.joint_names)
+
+    def load_meshcat_visuals(
+        self,
+        viewer: object,
+        root_node_name: str,
+        *,
+        rgba: Sequence[float] | None = None,
+        moving_only: bool = False,
+    ) -> list[object]:
+        """Load the visual model into `viewer` (a meshcat.Visualizer) under `root_node_name`.
+
+        One Pinocchio MeshcatVisualizer per joint that carries geometry, each loaded with
+        that joint's visuals re-parented to its frame; returns them. `rgba` (each in [0, 1])
+        overrides the colour and opacity of every visual; None keeps the URDF's materials.
+        `moving_only` leaves out the visuals fixed to the base (the universe joint).
+        """
+        if self.visual_model is None or len(self.visual_model.geometryObjects) == 0:
+            raise ModelError(
+                f"{self.source or self.name}: no visual geometry to show (meshes missing? "
+                f"package_dirs = {list(self.package_dirs)})"
+            )
+        from pinocchio.visualize import MeshcatVisualizer
+
+        nodes = ("universe", *(n.rsplit("/", 1)[-1] for n in self.meshcat_node_names("")))
+        color = None if rgba is None else [float(c) for c in rgba]
+        loaded = []
+        for joint_id, node in enumerate(nodes):
+            local = pin.GeometryModel()
+            for g in self.visual_model.geometryObjects:
+                if g.parentJoint == joint_id:
+                    h = g.copy()
+                    h.parentJoint, h.parentFrame = 0, 0  # placement stays relative to the joint
+                    local.addGeometryObject(h)
+            if local.ngeoms == 0 or (moving_only and joint_id == 0):
+                continue
+            viz = MeshcatVisualizer(pin.Model(), None, local)
+            viz.initViewer(viewer=viewer)
+            viz.loadViewerModel(rootNodeName=f"{root_node_name}/{node}", visual_color=color)
+            loaded.append(viz)
+        return loaded
+
+    def compute_joint_placements(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Fill `out` (n x 4 x 4) with the world placement oMi of each joint at q [m].
+
+        Uses a pin.Data of its own, so it never disturbs `self.data` mid-step.
+        """
+        data = self.__dict__.get("_viewer_data")
+        if data is None:
+            data = self._viewer_data = self.model.createData()
+        pin.forwardKinematics(self.model, data, q)
+        oMi = data.oMi
+        for j in range(self.n):
+            out[j] = oMi[j + 1].homogeneous
+        return out
+
+    def compute_visual_origins(self, q: np.ndarray) -> np.ndarray:
+        """World position [m] (k x 3) of the origin of each visual at q, to frame a camera."""
+        if self.visual_model is None:
+            return np.zeros((0, 3))
+        data = self.model.createData()
+        geometry_data = self.visual_model.createData()
+        pin.updateGeometryPlacements(self.model, data, self.visual_model, geometry_data, q)
+        return np.array([m.translation for m in geometry_data.oMg]).reshape(-1, 3)
