@@ -8,13 +8,18 @@ launcher reuses its ZMQ <-> websocket bridge, but
 - prints `zmq_url=...` and `web_url=...` once on stdout, then points stdout and stderr at
   /dev/null, so the parent may close its end of the pipe;
 - exits when its stdin reaches end of file: the parent holds the write end, so the server
-  never outlives the process that owns it (closing the pipe is the shutdown request).
+  never outlives the process that owns it (closing the pipe is the shutdown request);
+- accepts, besides meshcat's commands, `blf_batch`: one ZMQ message carrying a whole frame
+  of commands (see `pack_batch`), answered by one "ok". A frame of the live viewer is then
+  one round trip instead of one per moving node.
 """
 
 from __future__ import annotations
 
 import os
+import struct
 import sys
+from collections.abc import Iterable, Iterator
 
 import tornado.httpserver
 import tornado.ioloop
@@ -24,6 +29,30 @@ from meshcat.servers.tree import SceneTree
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
 HOST = "127.0.0.1"
+BATCH = b"blf_batch"
+_HEADER = struct.Struct("<HHI")  # lengths of the command type, path and msgpack data
+
+
+def pack_batch(commands: Iterable[tuple[bytes, bytes, bytes]]) -> bytes:
+    """One payload for (type, path, msgpack data) commands: per command a header, then the three."""
+    return b"".join(_HEADER.pack(len(c), len(p), len(d)) + c + p + d for c, p, d in commands)
+
+
+def unpack_batch(payload: bytes) -> Iterator[list[bytes]]:
+    offset, size = 0, _HEADER.size
+    while offset < len(payload):
+        lc, lp, ld = _HEADER.unpack_from(payload, offset)
+        offset += size
+        yield [payload[offset : offset + lc], payload[offset + lc : offset + lc + lp],
+               payload[offset + lc + lp : offset + lc + lp + ld]]
+        offset += lc + lp + ld
+
+
+class _Mute:
+    """Stands in for the REP socket while a batch runs: the batch gets one reply, not one each."""
+
+    def send(self, *args: object, **kwargs: object) -> None:
+        pass
 
 
 class LoopbackBridge(ZMQWebSocketBridge):
@@ -42,6 +71,18 @@ class LoopbackBridge(ZMQWebSocketBridge):
         self.fileserver_port = sockets[0].getsockname()[1]
         self.web_url = f"http://{HOST}:{self.fileserver_port}/static/"
         self.tree = SceneTree()
+
+    def handle_zmq(self, frames: list[bytes]) -> None:
+        if frames[0] != BATCH:
+            super().handle_zmq(frames)
+            return
+        socket, self.zmq_socket = self.zmq_socket, _Mute()
+        try:
+            for command in unpack_batch(frames[1] if len(frames) > 1 else b""):
+                super().handle_zmq(command)
+        finally:
+            self.zmq_socket = socket
+        self.zmq_socket.send(b"ok")
 
 
 def main() -> None:

@@ -1,6 +1,7 @@
 """Command line: argument parsing and exit codes only (DESIGN.md section 4).
 
     blf-pin run SCENARIO [--out DIR] [--no-plots]
+                [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
@@ -36,9 +37,34 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", type=Path, help="scenario YAML file")
     run.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>)")
     run.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    view = run.add_argument_group("viewer (meshcat)")
+    view.add_argument("--view", action="store_true",
+                      help="stream the run to a meshcat viewer in the browser (prints its URL)")
+    view.add_argument("--realtime", type=_positive, nargs="?", const=1.0, default=None, metavar="FACTOR",
+                      help="with --view: pace the run at FACTOR x real time (default 1; without the "
+                           "option: as fast as possible)")
+    view.add_argument("--zmq-url", default=None, metavar="URL",
+                      help="with --view: use the meshcat server already listening at URL (e.g. "
+                           "tcp://127.0.0.1:6000) instead of starting one")
+    view.add_argument("--keep-open", action="store_true",
+                      help="with --view: keep the viewer's server up after the run, until Ctrl-C")
+    view.add_argument("--record", type=Path, default=None, metavar="FILE.html",
+                      help="write a self-contained replay of the run (plays offline in a browser)")
+    view.add_argument("--fps", type=_positive, default=30.0,
+                      help="frames per simulated second for --view and --record (default 30)")
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
     return p
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive finite number")
+    return value
 
 
 def _fmt(x) -> str:
@@ -84,7 +110,28 @@ def _cmd_run(args) -> int:
     out = args.out if args.out is not None else Path("runs") / s.name
     if out.exists() and not out.is_dir():
         raise ScenarioError(f"--out {out}: exists and is not a folder")
-    result = run(s)
+    for flag, given in (("--realtime", args.realtime is not None), ("--zmq-url", args.zmq_url is not None),
+                        ("--keep-open", args.keep_open)):
+        if given and not args.view:
+            raise ScenarioError(f"{flag} needs --view")
+    if args.record is not None and args.record.suffix.lower() not in (".html", ".htm"):
+        raise ScenarioError(f"--record {args.record}: the replay is an HTML file; name it *.html")
+    callbacks = []
+    viewer = recorder = None
+    if args.view or args.record is not None:
+        from .viewer import LiveViewer, Recorder
+
+        if args.record is not None:
+            recorder = Recorder(s.robot, fps=args.fps)
+            callbacks.append(recorder)
+        if args.view:
+            viewer = LiveViewer(s.robot, zmq_url=args.zmq_url, fps=args.fps, realtime=args.realtime,
+                                keep_open=args.keep_open)
+            callbacks.append(viewer)
+            print(f"viewer: {viewer.url}", flush=True)
+    result = run(s, callbacks=callbacks)
+    if recorder is not None:
+        print(f"replay: {recorder.save(args.record)} ({recorder.frames} frames)")
     metrics = result.metrics()
     metrics["scenario_file"] = str(args.scenario)
     written = write_run(result, metrics, dump_resolved(s), out)
@@ -98,6 +145,9 @@ def _cmd_run(args) -> int:
           f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {status}")
     print(metrics_table(metrics))
     print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    if viewer is not None and args.keep_open and args.zmq_url is None:
+        print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
+        viewer.wait()
     if result.failure is not None:
         print(f"blf-pin: run failed: {result.failure}", file=sys.stderr)
         return EXIT_RUN_FAILED

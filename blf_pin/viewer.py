@@ -33,6 +33,7 @@ import umsgpack
 import zmq
 from meshcat.servers.zmqserver import VIEWER_ROOT
 
+from ._meshcat_server import BATCH, pack_batch
 from .exceptions import BlfError
 from .model import RobotModel
 
@@ -52,7 +53,8 @@ BACKGROUND = (1.0, 1.0, 1.0)  # solid white: a clean screenshot, an easy pixel t
 # |e1|/k_q -> colour of the readout bar: green, yellow from 0.6, red from 0.9.
 _RATIO_STOPS = np.array([0.0, 0.6, 0.9])
 _RATIO_COLOURS = np.array([[0.15, 0.70, 0.30], [0.95, 0.78, 0.10], [0.85, 0.10, 0.10]])
-_COLOUR_LEVELS = 40  # live: a bar's colour is re-sent only when round(ratio * 40) changes
+_COLOUR_LEVELS = 20  # live: a bar's colour is re-sent only when round(ratio * 20) changes
+MAX_WALL_FPS = 60.0  # live: frames per wall-clock second at most (a browser shows no more)
 
 
 def ratio_colour(ratio: np.ndarray | float) -> np.ndarray:
@@ -67,6 +69,21 @@ def bound_ratio(e1: np.ndarray, kq: np.ndarray) -> np.ndarray:
         r = np.abs(e1) / kq
     r = np.where(np.asarray(kq) > 0.0, r, 1.0)
     return np.nan_to_num(r, nan=1.0, posinf=1.0)
+
+
+def _ratio(e1: float, kq: float) -> float:
+    """bound_ratio for one joint, in plain floats (the live viewer's per-frame path)."""
+    if kq > 0.0:
+        r = abs(e1) / kq  # 0 for k_q = inf
+        return r if r == r else 1.0  # nan (e1 not finite) reads as "at the bound"
+    return 1.0
+
+
+def _colour_command(path: str, ratio: float) -> tuple[bytes, bytes, bytes]:
+    rgb = [float(c) for c in ratio_colour(ratio)]
+    full = f"/meshcat/{path}"
+    data = umsgpack.packb({"type": "set_property", "path": full, "property": "color", "value": [*rgb, 1.0]})
+    return b"set_property", full.encode(), data
 
 
 def _check_fps(fps: float) -> float:
@@ -159,16 +176,17 @@ class _Scene:
         for j in range(n):
             self._bar[j, 2, 3] = self.bar_z[j]
 
-    def transforms(self, q: np.ndarray, xd: np.ndarray, ratio: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def transforms(self, q: np.ndarray, xd: np.ndarray, ratio: list[float], out: np.ndarray) -> np.ndarray:
         """Fill out (3n x 4 x 4): robot joints at q, ghost joints at xd, bars at the ratios."""
         n = self.n
         self.robot.compute_joint_placements(q, out[:n])
         self.robot.compute_joint_placements(xd, out[n : 2 * n])
-        length = np.maximum(np.minimum(ratio, 1.0), 1e-3) * self.bar_len  # never scale 0
-        bars = out[2 * n :]
-        bars[:] = self._bar
-        bars[:, 0, 0] = length
-        bars[:, 0, 3] = self.bar_x + 0.5 * length
+        for j, r in enumerate(ratio):
+            length = max(min(float(r), 1.0), 1e-3) * self.bar_len  # a scale of 0 is singular
+            bar = out[2 * n + j]
+            bar[:] = self._bar[j]
+            bar[0, 0] = length
+            bar[0, 3] = self.bar_x + 0.5 * length
         return out
 
 
@@ -326,7 +344,8 @@ class _Link:
 
     DRAIN_AT = 256
 
-    def __init__(self, zmq_url: str) -> None:
+    def __init__(self, zmq_url: str, *, batch: bool = False) -> None:
+        self.batch = batch  # the server understands blf_batch (it is blf_pin._meshcat_server)
         self.sock = zmq.Context.instance().socket(zmq.DEALER)
         self.sock.setsockopt(zmq.LINGER, 1000)
         self.sock.connect(zmq_url)
@@ -340,6 +359,17 @@ class _Link:
         self._send(path, more)
         self._send(data)
         self.inflight += 1
+
+    def send_frame(self, commands: list[tuple[bytes, bytes, bytes]]) -> None:
+        """Several commands: one `blf_batch` message if the server is ours, else one each."""
+        if self.batch:
+            self._send(b"", zmq.SNDMORE)
+            self._send(BATCH, zmq.SNDMORE)
+            self._send(pack_batch(commands))
+            self.inflight += 1
+        else:
+            for kind, path, data in commands:
+                self.send(kind, path, data)
 
     def drain(self) -> None:
         recv = self.sock.recv
@@ -384,7 +414,10 @@ class LiveViewer:
     down by close() (unless keep_open); otherwise it connects to the server at zmq_url and
     raises ViewerError within connect_timeout [s] if none answers. One frame per 1/fps s of
     simulated time; realtime = FACTOR sleeps so that simulated time / wall time <= FACTOR.
-    Frames are dropped, never queued without bound, when the server falls behind.
+    Without pacing, a run faster than real time would make more frames than a browser can
+    show: a due frame is skipped when the last one went out less than 1/MAX_WALL_FPS wall
+    seconds before. Frames are dropped, never queued without bound, when the server falls
+    behind.
     """
 
     def __init__(
@@ -403,6 +436,7 @@ class LiveViewer:
         self.realtime = realtime
         self.keep_open = keep_open
         self.frames = 0  # frames sent
+        self.skipped = 0  # frames due less than 1/MAX_WALL_FPS wall seconds after the last one
         self.dropped = 0  # frames skipped because the server was behind
         self._server: _OwnedServer | None = None
         self._link: _Link | None = None
@@ -414,7 +448,7 @@ class LiveViewer:
             self.url = _probe(zmq_url, connect_timeout)
         self.zmq_url = zmq_url
         try:
-            self._link = _Link(zmq_url)
+            self._link = _Link(zmq_url, batch=self._server is not None)
             self._scene = _Scene(robot, meshcat.Visualizer(window=_LinkWindow(self._link)))
             if not self._link.flush(max(connect_timeout, 5.0)):
                 raise ViewerError(f"the meshcat server at {zmq_url} stopped answering while the scene was loaded")
@@ -424,43 +458,52 @@ class LiveViewer:
         n = robot.n
         self._encoder = _TransformEncoder(self._scene.paths)
         self._out = np.zeros((3 * n, 4, 4))
-        self._colour_level = np.full(n, -1)
-        self._colour_paths = [f"/meshcat/{p}".encode() for p in self._scene.bar_paths]
+        self._kinds = [b"set_transform"] * len(self._encoder.paths)
+        self._colour_level = [-1] * n
+        self._colour_commands = [  # [joint][level]: the packed set_property, made once
+            [_colour_command(p, level / _COLOUR_LEVELS) for level in range(_COLOUR_LEVELS + 1)]
+            for p in self._scene.bar_paths
+        ]
         self._clock = _FrameClock(self.fps)
-        self._max_inflight = 60 * len(self._encoder.paths)  # ~2 s of video at 30 fps
+        # Unanswered messages beyond which frames are dropped (~2 s of video at 60 fps).
+        self._max_inflight = 120 * (1 if self._link.batch else len(self._encoder.paths) + n)
         self._wall0: float | None = None
+        self._last_wall = -math.inf
 
     def __call__(self, step: int, t: float, q: np.ndarray, xd: np.ndarray, e1: np.ndarray, kq: np.ndarray) -> None:
         if t < self._clock.next_t:  # the hot path: one comparison
             return
         self._clock.due(t)
+        now = time.perf_counter()
         if self.realtime is not None:
-            now = time.perf_counter()
             if self._wall0 is None:
                 self._wall0 = now - t / self.realtime
             delay = self._wall0 + t / self.realtime - now
             if delay > 0:
                 time.sleep(delay)
+                now += delay
+        elif now - self._last_wall < 1.0 / MAX_WALL_FPS:
+            self.skipped += 1  # faster than a browser can show: skip, it costs the loop nothing
+            return
+        self._last_wall = now
         link = self._link
         if link is None:
             return
         if link.inflight > _Link.DRAIN_AT:
             link.drain()
-            if link.inflight > self._max_inflight:
-                self.dropped += 1
-                return
-        ratio = bound_ratio(e1, kq)
-        paths = self._encoder.paths
-        for path, data in zip(paths, self._encoder.encode(self._scene.transforms(q, xd, ratio, self._out))):
-            link.send(b"set_transform", path, data)
-        level = np.rint(np.clip(ratio, 0.0, 1.0) * _COLOUR_LEVELS).astype(int)
-        changed = np.nonzero(level != self._colour_level)[0]
-        for j in changed:
-            rgb = ratio_colour(level[j] / _COLOUR_LEVELS)
-            path = self._colour_paths[j].decode()
-            cmd = {"type": "set_property", "path": path, "property": "color", "value": [*map(float, rgb), 1.0]}
-            link.send(b"set_property", self._colour_paths[j], umsgpack.packb(cmd))
-        self._colour_level[:] = level
+        if link.inflight > self._max_inflight:
+            self.dropped += 1
+            return
+        ratio = [_ratio(a, b) for a, b in zip(e1.tolist(), kq.tolist())]
+        transforms = self._scene.transforms(q, xd, ratio, self._out)
+        commands = list(zip(self._kinds, self._encoder.paths, self._encoder.encode(transforms)))
+        levels = self._colour_level
+        for j, r in enumerate(ratio):
+            level = int(round(min(r, 1.0) * _COLOUR_LEVELS))
+            if level != levels[j]:
+                levels[j] = level
+                commands.append(self._colour_commands[j][level])
+        link.send_frame(commands)
         self.frames += 1
 
     def close(self) -> None:
