@@ -91,3 +91,7 @@ def main() -> None:
         live.close()
     print(f"  a step the viewer does not render costs {1e9 * skip:.0f} ns "
           f"({100 * skip * steps / base:.2f} % of the run)")
+
+
+if __name__ == "__main__":
+    main()
