@@ -40,7 +40,7 @@ class Timed:
         self.seconds += time.perf_counter() - t0
 
     def close(self):
-        self.inner.close()
+        getattr(self.inner, "close", lambda: None)()
 
 
 def skip_cost(viewer, n: int = 200_000) -> float:
