@@ -469,6 +469,7 @@ class LiveViewer:
         self._max_inflight = 120 * (1 if self._link.batch else len(self._encoder.paths) + n)
         self._wall0: float | None = None
         self._last_wall = -math.inf
+        self._pending: tuple[np.ndarray, ...] | None = None
 
     def __call__(self, step: int, t: float, q: np.ndarray, xd: np.ndarray, e1: np.ndarray, kq: np.ndarray) -> None:
         if t < self._clock.next_t:  # the hot path: one comparison
@@ -483,9 +484,16 @@ class LiveViewer:
                 time.sleep(delay)
                 now += delay
         elif now - self._last_wall < 1.0 / MAX_WALL_FPS:
-            self.skipped += 1  # faster than a browser can show: skip, it costs the loop nothing
+            # Faster than a browser can show: skip, keeping a copy for close() to send in case
+            # this is the last state of the run.
+            self.skipped += 1
+            self._pending = (q.copy(), xd.copy(), e1.copy(), kq.copy())
             return
         self._last_wall = now
+        self._pending = None
+        self._send_frame(q, xd, e1, kq)
+
+    def _send_frame(self, q: np.ndarray, xd: np.ndarray, e1: np.ndarray, kq: np.ndarray) -> None:
         link = self._link
         if link is None:
             return
@@ -509,6 +517,9 @@ class LiveViewer:
     def close(self) -> None:
         """Deliver what is queued, then stop the server this viewer started (unless keep_open)."""
         if self._link is not None:
+            if self._pending is not None:  # the last state, skipped by the wall-clock cap
+                self._send_frame(*self._pending)
+                self._pending = None
             self._link.flush(1.0 if self._server is not None and not self.keep_open else 5.0)
             self._link.close()
             self._link = None

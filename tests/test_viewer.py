@@ -1,0 +1,339 @@
+"""The meshcat viewer: encoding, decimation, server ownership, command line, real browser.
+
+The browser tests drive Debian's Chromium headless through Playwright (tests/browser.py) and
+are skipped, with the reason, when either is missing; CI (.ci/run) installs Chromium.
+Set BLF_VIEWER_SCREENSHOT=docs/viewer.png to rewrite the README's screenshot.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("meshcat")
+
+import browser  # noqa: E402  (tests/browser.py)
+import umsgpack  # noqa: E402
+from meshcat.commands import SetTransform  # noqa: E402
+from meshcat.path import Path as MeshcatPath  # noqa: E402
+
+from blf_pin._meshcat_server import pack_batch, unpack_batch  # noqa: E402
+from blf_pin.model import RobotModel  # noqa: E402
+from blf_pin.viewer import (  # noqa: E402
+    MAX_WALL_FPS,
+    LiveViewer,
+    Recorder,
+    ViewerError,
+    _FrameClock,
+    _TransformEncoder,
+    bound_ratio,
+    ratio_colour,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+TWO_LINK = ROOT / "urdf" / "two_link.urdf"
+CASE2 = ROOT / "scenarios" / "paper_case2.yaml"
+SKIP_BROWSER = browser.skip_reason()
+needs_browser = pytest.mark.skipif(SKIP_BROWSER is not None, reason=SKIP_BROWSER or "")
+
+
+@pytest.fixture(scope="module")
+def robot() -> RobotModel:
+    return RobotModel.from_urdf(TWO_LINK)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def feed(callback, q: np.ndarray, *, steps: int = 3, dt: float = 1e-3, kq=(0.1, 0.1), t0: float = 0.0) -> None:
+    """Call a viewer callback like the simulator does, with the arm held at q, x_d = 0."""
+    xd = np.zeros_like(q)
+    kq = np.asarray(kq, dtype=float)
+    for k in range(steps):
+        callback(k, t0 + k * dt, q, xd, q - xd, kq)
+
+
+def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    return subprocess.run([sys.executable, "-m", "blf_pin", *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+# ----------------------------------------------------------------------------- pure parts
+def test_transform_encoder_matches_meshcat_packing():
+    rng = np.random.default_rng(0)
+    paths = ["blf/robot/joint1", "blf/ghost/joint2"]
+    matrices = rng.normal(size=(2, 4, 4))
+    encoded = _TransformEncoder(paths).encode(matrices)
+    for path, m, data in zip(paths, matrices, encoded):
+        reference = umsgpack.packb(SetTransform(m, MeshcatPath(("meshcat", *path.split("/")))).lower())
+        assert data == reference
+
+
+def test_batch_round_trip():
+    commands = [(b"set_transform", b"/meshcat/a", b"\x01\x02"), (b"set_property", b"/meshcat/b/c", b"")]
+    assert [tuple(c) for c in unpack_batch(pack_batch(commands))] == commands
+
+
+def test_bound_ratio_and_colour():
+    e1 = np.array([0.05, -0.05, 0.2, 0.1])
+    kq = np.array([0.1, math.inf, 0.1, 0.0])
+    np.testing.assert_allclose(bound_ratio(e1, kq), [0.5, 0.0, 2.0, 1.0], rtol=0, atol=1e-15)
+    green, red = ratio_colour(0.0), ratio_colour(1.0)
+    assert green[1] > green[0] and red[0] > red[1]  # green, then red
+    np.testing.assert_array_equal(ratio_colour(5.0), red)  # clipped at the bound
+    redness = ratio_colour(np.linspace(0, 1, 11))[:, 0] - ratio_colour(np.linspace(0, 1, 11))[:, 1]
+    assert np.all(np.diff(redness) >= -1e-12)  # reddens monotonically as |e1|/k_q -> 1
+
+
+def test_frames_are_decimated_by_simulated_time():
+    clock, dt = _FrameClock(30.0), 1e-3
+    times = [k * dt for k in range(2001) if clock.due(k * dt)]
+    assert len(times) == 61  # t = 0, 1/30, ..., 2 s
+    np.testing.assert_allclose(np.diff(times), 1 / 30, atol=dt)
+
+
+def test_invalid_options_are_viewer_errors(robot):
+    with pytest.raises(ViewerError, match="fps"):
+        Recorder(robot, fps=0.0)
+    with pytest.raises(ViewerError, match="realtime"):
+        LiveViewer(robot, realtime=-1.0, zmq_url="tcp://127.0.0.1:1")
+    with pytest.raises(ViewerError, match="nothing recorded"):
+        Recorder(robot).save("/nonexistent/never.html")
+
+
+# ----------------------------------------------------------------------------- server
+def test_dead_zmq_url_fails_fast_with_a_clear_message(robot):
+    url = f"tcp://127.0.0.1:{free_port()}"
+    t0 = time.monotonic()
+    with pytest.raises(ViewerError, match=url.replace(".", r"\.")):
+        LiveViewer(robot, zmq_url=url, connect_timeout=1.0)
+    assert time.monotonic() - t0 < 3.0
+    with pytest.raises(ViewerError, match="not a ZeroMQ address"):
+        LiveViewer(robot, zmq_url="nonsense", connect_timeout=1.0)
+
+
+def _listening(port: int) -> list[str]:
+    """Local addresses (hex, as /proc/net/tcp writes them) listening on `port`."""
+    found = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if not os.path.exists(table):
+            continue
+        for line in Path(table).read_text().splitlines()[1:]:
+            local, state = line.split()[1], line.split()[3]
+            address, hex_port = local.split(":")
+            if state == "0A" and int(hex_port, 16) == port:
+                found.append(address)
+    return found
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/net/tcp"), reason="needs Linux's /proc/net/tcp")
+def test_owned_server_is_loopback_only_and_stops_on_close(robot):
+    viewer = LiveViewer(robot)
+    proc = viewer._server.proc
+    web_port = int(viewer.url.rsplit(":", 1)[1].split("/")[0])
+    zmq_port = int(viewer.zmq_url.rsplit(":", 1)[1])
+    try:
+        assert viewer.url.startswith("http://127.0.0.1:") and viewer.zmq_url.startswith("tcp://127.0.0.1:")
+        for port in (web_port, zmq_port):
+            assert _listening(port) == ["0100007F"], f"port {port} must listen on 127.0.0.1 only"
+    finally:
+        viewer.close()
+    assert proc.poll() is not None
+    assert _listening(web_port) == []
+
+
+def test_server_keeps_answering_after_many_browser_connections(robot):
+    """The stock server writes a line per websocket to a pipe nobody reads, then hangs."""
+    import tornado.websocket
+
+    from blf_pin.viewer import _probe
+
+    viewer = LiveViewer(robot)
+    ws_url = viewer.url.replace("http://", "ws://").replace("/static/", "/")
+
+    async def connect_many(n: int) -> None:
+        for _ in range(n):
+            ws = await tornado.websocket.websocket_connect(ws_url)
+            ws.close()
+
+    try:
+        asyncio.run(connect_many(400))
+        assert _probe(viewer.zmq_url, 3.0) == viewer.url
+    finally:
+        viewer.close()
+
+
+def test_realtime_paces_simulated_time_against_the_wall_clock(robot):
+    viewer = LiveViewer(robot, realtime=2.0)
+    q = np.zeros(2)
+    try:
+        t0 = time.perf_counter()
+        feed(viewer, q, steps=1001)  # 1 s of simulated time
+        wall = time.perf_counter() - t0
+    finally:
+        viewer.close()
+    assert 0.45 <= wall < 2.0  # 1 s at 2x real time: 0.5 s of wall time (the last frame at 0.9667 s)
+
+
+def test_skipped_steps_cost_next_to_nothing(robot):
+    viewer = LiveViewer(robot)
+    q = np.zeros(2)
+    try:
+        feed(viewer, q, steps=1)
+        t0 = time.perf_counter()
+        for k in range(20000):
+            viewer(k, 1e-6, q, q, q, q)  # before the next frame time
+        per_call = (time.perf_counter() - t0) / 20000
+    finally:
+        viewer.close()
+    assert per_call < 2e-6  # against ~100 us per control step
+
+
+# ----------------------------------------------------------------------------- command line
+@pytest.fixture(scope="module")
+def case2_replay(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("case2")
+    done = cli("run", str(CASE2), "--out", str(out / "run"), "--no-plots", "--record", str(out / "case2.html"))
+    assert done.returncode == 0, done.stderr
+    assert "replay:" in done.stdout
+    return out / "case2.html"
+
+
+def test_cli_record_writes_a_self_contained_replay(case2_replay):
+    html = case2_replay.read_text(encoding="utf-8")
+    assert len(html) > 500_000  # three.js and meshcat inlined
+    assert "<script src" not in html and "<link" not in html and "fetch(" not in html.split("MeshCat.Viewer(")[-1]
+    import base64
+    import re
+
+    commands = [umsgpack.unpackb(base64.b64decode(c)) for c in re.findall(r'^"([A-Za-z0-9+/=]+)",?$', html, re.M)]
+    animation = commands[-1]
+    assert animation["type"] == "set_animation"
+    paths = {a["path"] for a in animation["animations"]}
+    assert {"/meshcat/blf/robot/joint1", "/meshcat/blf/ghost/joint2", "/meshcat/blf/readout/joint1/bar"} <= paths
+    keys = next(a for a in animation["animations"] if a["path"] == "/meshcat/blf/robot/joint1")["clip"]["tracks"][0]
+    assert len(keys["keys"]) == 601  # 20 s at 30 frames per simulated second
+
+
+def test_cli_view_with_dead_zmq_url_exits_2_fast(tmp_path):
+    url = f"tcp://127.0.0.1:{free_port()}"
+    t0 = time.monotonic()
+    done = cli("run", str(CASE2), "--out", str(tmp_path / "run"), "--view", "--zmq-url", url, timeout=30)
+    assert done.returncode == 2
+    assert time.monotonic() - t0 < 10.0
+    assert url in done.stderr and "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_cli_viewer_options_need_view(tmp_path):
+    done = cli("run", str(CASE2), "--out", str(tmp_path / "run"), "--zmq-url", "tcp://127.0.0.1:1")
+    assert done.returncode == 2 and "--zmq-url needs --view" in done.stderr
+
+
+def test_cli_view_streams_and_stops_its_server(tmp_path):
+    done = cli("run", str(CASE2), "--out", str(tmp_path / "run"), "--no-plots", "--view")
+    assert done.returncode == 0, done.stderr
+    line = next(x for x in done.stdout.splitlines() if x.startswith("viewer: "))
+    port = int(line.rsplit(":", 1)[1].split("/")[0])
+    with socket.socket() as s:  # the run's server is gone with the run
+        assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
+# ----------------------------------------------------------------------------- browser
+@pytest.fixture(scope="module")
+def chromium():
+    if SKIP_BROWSER is not None:
+        pytest.skip(SKIP_BROWSER)
+    with browser.chromium() as b:
+        yield b
+
+
+def wait_for(predicate, timeout: float, what: str):
+    deadline = time.monotonic() + timeout
+    while True:
+        value = predicate()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout:g} s waiting for {what}")
+        time.sleep(0.2)
+
+
+def shot(page) -> bytes:
+    return page.screenshot()
+
+
+def wait_shot(page, condition, timeout: float, what: str) -> bytes:
+    """The first screenshot of `page` that satisfies condition(png)."""
+    def attempt():
+        png = shot(page)
+        return png if condition(png) else None
+
+    return wait_for(attempt, timeout, what)
+
+
+@needs_browser
+def test_browser_live_page_shows_the_robot_and_follows_it(chromium, robot):
+    import meshcat
+
+    viewer = LiveViewer(robot)
+    try:
+        feed(viewer, np.array([0.3, -0.4]), kq=(0.35, 0.5))
+        page = chromium.new_page(viewport=browser.VIEWPORT)
+        page.goto(viewer.url)
+        page.add_style_tag(content=browser.HIDE_GUI)
+        first = wait_shot(page, lambda png: browser.foreground(png) > 5000, 30, "the robot on the live page")
+        shown = browser.foreground(first)
+
+        time.sleep(2 / MAX_WALL_FPS)  # frames closer than that in wall time are skipped
+        feed(viewer, np.array([-0.3, 0.6]), kq=(0.35, 0.7), t0=1.0)  # live state: the arm moves
+        wait_for(lambda: browser.changed(first, shot(page)) > 1000, 10, "the live page to follow q")
+
+        vis = meshcat.Visualizer(zmq_url=viewer.zmq_url)
+        vis["blf/robot"].set_property("visible", False)
+        vis["blf/ghost"].set_property("visible", False)
+        readouts_only = browser.foreground(
+            wait_shot(page, lambda png: browser.foreground(png) < shown - 3000, 10, "the arm to vanish"))
+        vis["blf"].set_property("visible", False)
+        wait_for(lambda: browser.foreground(shot(page)) < 100, 10, "every visual to vanish")
+        assert readouts_only > 500  # the bars stay until they are hidden too
+        page.close()
+    finally:
+        viewer.close()
+
+
+@needs_browser
+def test_browser_replay_plays_offline(chromium, case2_replay):
+    page = chromium.new_page(viewport=browser.VIEWPORT)
+    requests: list[str] = []
+    page.route("**/*", lambda route: (requests.append(route.request.url), route.abort()))
+    page.set_content(case2_replay.read_text(encoding="utf-8"), wait_until="load")
+    page.add_style_tag(content=browser.HIDE_GUI)
+    wait_for(lambda: browser.foreground(shot(page)) > 5000, 30, "the robot in the replay")
+    a = shot(page)
+    time.sleep(1.0)
+    b = shot(page)
+    assert browser.foreground(b) > 5000
+    assert browser.changed(a, b) > 500, "the replay does not move"
+    assert requests == [], f"the replay asked the network for {requests}"
+    target = os.environ.get("BLF_VIEWER_SCREENSHOT")
+    if target:  # the README picture: case 2 at t = 0.1 s, |e1|/k_q = (0.48, 0.73), the ghost apart
+        page.set_viewport_size({"width": 1000, "height": 640})
+        page.evaluate("viewer.animator.pause(); viewer.animator.seek(0.1)")
+        time.sleep(0.5)
+        Path(target).parent.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=target)
+    page.close()
