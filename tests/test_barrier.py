@@ -5,7 +5,7 @@ from __future__ import annotations
 import mpmath as mp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from blf_pin.barrier import BARRIERS, ImprovedLog, Log, dh, h, make_barrier
@@ -57,6 +57,7 @@ def test_h_at_zero_and_odd():
 def test_theorem1_bounds(k, frac):
     # e^2/2 <= V1 <= k^2 e^2 / (2 (k^2 - e^2)); 1e-12 relative slack for rounding.
     e = frac * k
+    assume(abs(e) > 1e-150)  # e^2 must not be subnormal, where relative precision is lost
     V = ImprovedLog().value(np.array([e]), np.array([k]))[0]
     lower = e * e / 2
     upper = k * k * e * e / (2 * (k * k - e * e))
@@ -106,7 +107,7 @@ def test_B_partials_match_finite_differences(name):
     k = rng.uniform(0.05, 2.0, 50)
     e = rng.uniform(-0.9, 0.9, 50) * k
     step = 1e-6 * k
-    _, _, B_e, B_k = b.terms(e, k)
+    B_e, B_k = b.partials(e, k)
     fd_e = (b.terms(e + step, k).B - b.terms(e - step, k).B) / (2 * step)
     fd_k = (b.terms(e, k + step).B - b.terms(e, k - step).B) / (2 * step)
     np.testing.assert_allclose(B_e, fd_e, rtol=1e-5, atol=1e-8)
