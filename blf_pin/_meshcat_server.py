@@ -60,7 +60,7 @@ class LoopbackBridge(ZMQWebSocketBridge):
 
     def __init__(self) -> None:  # replaces the stock __init__, which binds 0.0.0.0
         self.host = HOST
-        self.websocket_pool = set()
+        self.websocket_pool: set[object] = set()
         self.app = self.make_app()
         self.ioloop = tornado.ioloop.IOLoop.current()
         self.zmq_socket, self.zmq_stream, _ = self.setup_zmq(f"tcp://{HOST}:*")

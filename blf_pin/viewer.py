@@ -24,6 +24,7 @@ import math
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import meshcat
@@ -144,7 +145,9 @@ class _Scene:
             node["limit"].set_object(mg.Box([0.006 * reach, 0.004, 1.6 * bar_h]), mg.MeshBasicMaterial(color=0x880000))
             node["limit"].set_transform(_translation(self.bar_x + self.bar_len, 0.0, z))
             node["bar"].set_object(mg.Box([1.0, 0.01, bar_h]), mg.MeshBasicMaterial(color=_hex(ratio_colour(0.0))))
-            text = mg.GenericTexture({"type": "_text", "text": f"{name}  |e1|/k_q", "font_size": 36, "font_face": "sans-serif"})
+            text = mg.GenericTexture(
+                {"type": "_text", "text": f"{name}  |e1|/k_q", "font_size": 36, "font_face": "sans-serif"}
+            )
             label = mg.MeshBasicMaterial(map=text, transparent=True)
             node["label"].set_object(_Plane(label_w, label_w), label)
             node["label"].set_transform(
@@ -176,7 +179,9 @@ class _Scene:
         for j in range(n):
             self._bar[j, 2, 3] = self.bar_z[j]
 
-    def transforms(self, q: np.ndarray, xd: np.ndarray, ratio: list[float], out: np.ndarray) -> np.ndarray:
+    def transforms(
+        self, q: np.ndarray, xd: np.ndarray, ratio: Sequence[float] | np.ndarray, out: np.ndarray
+    ) -> np.ndarray:
         """Fill out (3n x 4 x 4): robot joints at q, ghost joints at xd, bars at the ratios."""
         n = self.n
         self.robot.compute_joint_placements(q, out[:n])
@@ -313,7 +318,7 @@ def _probe(zmq_url: str, timeout: float) -> str:
 
     meshcat's own client (a blocking REQ socket) would wait forever.
     """
-    sock = zmq.Context.instance().socket(zmq.REQ)
+    sock: zmq.Socket = zmq.Context.instance().socket(zmq.REQ)
     sock.setsockopt(zmq.LINGER, 0)
     sock.setsockopt(zmq.RCVTIMEO, int(1000 * timeout))
     sock.setsockopt(zmq.SNDTIMEO, int(1000 * timeout))
@@ -321,7 +326,9 @@ def _probe(zmq_url: str, timeout: float) -> str:
         try:
             sock.connect(zmq_url)
         except zmq.ZMQError as error:
-            raise ViewerError(f"--zmq-url {zmq_url!r} is not a ZeroMQ address ({error}); e.g. tcp://127.0.0.1:6000") from None
+            raise ViewerError(
+                f"--zmq-url {zmq_url!r} is not a ZeroMQ address ({error}); e.g. tcp://127.0.0.1:6000"
+            ) from None
         try:
             sock.send(b"url")
             return sock.recv().decode()
@@ -346,11 +353,11 @@ class _Link:
 
     def __init__(self, zmq_url: str, *, batch: bool = False) -> None:
         self.batch = batch  # the server understands blf_batch (it is blf_pin._meshcat_server)
-        self.sock = zmq.Context.instance().socket(zmq.DEALER)
+        self.sock: zmq.Socket = zmq.Context.instance().socket(zmq.DEALER)
         self.sock.setsockopt(zmq.LINGER, 1000)
         self.sock.connect(zmq_url)
         self.inflight = 0
-        self._send = self.sock.send
+        self._send: Callable[..., object] = self.sock.send
 
     def send(self, kind: bytes, path: bytes, data: bytes) -> None:
         more = zmq.SNDMORE
@@ -502,9 +509,9 @@ class LiveViewer:
         if link.inflight > self._max_inflight:
             self.dropped += 1
             return
-        ratio = [_ratio(a, b) for a, b in zip(e1.tolist(), kq.tolist())]
+        ratio = [_ratio(a, b) for a, b in zip(e1.tolist(), kq.tolist(), strict=True)]
         transforms = self._scene.transforms(q, xd, ratio, self._out)
-        commands = list(zip(self._kinds, self._encoder.paths, self._encoder.encode(transforms)))
+        commands = list(zip(self._kinds, self._encoder.paths, self._encoder.encode(transforms), strict=True))
         levels = self._colour_level
         for j, r in enumerate(ratio):
             level = int(round(min(r, 1.0) * _COLOUR_LEVELS))
@@ -598,7 +605,7 @@ class Recorder:
         frames = np.empty((k, 3 * n, 4, 4))
         for i in range(k):
             scene.transforms(self._q[i], self._xd[i], self._ratio[i], frames[i])
-        for p, m in zip(scene.paths, frames[0]):  # the first frame, before the clip starts
+        for p, m in zip(scene.paths, frames[0], strict=True):  # the first frame, before the clip starts
             vis[p].set_transform(m)
         times = [t * self.fps for t in self._t]  # meshcat keys are in frames of the clip's fps
         animations = []
@@ -639,7 +646,8 @@ def _clip(path: str, fps: float, tracks: list[dict]) -> dict:
 
 
 def _track(name: str, kind: str, times: list[float], values: np.ndarray) -> dict:
-    return {"name": name, "type": kind, "keys": [{"time": t, "value": [float(x) for x in v]} for t, v in zip(times, values)]}
+    keys = [{"time": t, "value": [float(x) for x in v]} for t, v in zip(times, values, strict=True)]
+    return {"name": name, "type": kind, "keys": keys}
 
 
 def _quaternions_xyzw(rot: np.ndarray) -> np.ndarray:

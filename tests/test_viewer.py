@@ -77,7 +77,7 @@ def test_transform_encoder_matches_meshcat_packing():
     paths = ["blf/robot/joint1", "blf/ghost/joint2"]
     matrices = rng.normal(size=(2, 4, 4))
     encoded = _TransformEncoder(paths).encode(matrices)
-    for path, m, data in zip(paths, matrices, encoded):
+    for path, m, data in zip(paths, matrices, encoded, strict=True):
         reference = umsgpack.packb(SetTransform(m, MeshcatPath(("meshcat", *path.split("/")))).lower())
         assert data == reference
 
