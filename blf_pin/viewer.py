@@ -55,7 +55,6 @@ BACKGROUND = (1.0, 1.0, 1.0)  # solid white: a clean screenshot, an easy pixel t
 _RATIO_STOPS = np.array([0.0, 0.6, 0.9])
 _RATIO_COLOURS = np.array([[0.15, 0.70, 0.30], [0.95, 0.78, 0.10], [0.85, 0.10, 0.10]])
 _COLOUR_LEVELS = 20  # live: a bar's colour is re-sent only when round(ratio * 20) changes
-MAX_WALL_FPS = 60.0  # live: frames per wall-clock second at most (a browser shows no more)
 
 
 def ratio_colour(ratio: np.ndarray | float) -> np.ndarray:
@@ -421,9 +420,10 @@ class LiveViewer:
     down by close() (unless keep_open); otherwise it connects to the server at zmq_url and
     raises ViewerError within connect_timeout [s] if none answers. One frame per 1/fps s of
     simulated time; realtime = FACTOR sleeps so that simulated time / wall time <= FACTOR.
-    Without pacing, a run faster than real time would make more frames than a browser can
-    show: a due frame is skipped when the last one went out less than 1/MAX_WALL_FPS wall
-    seconds before. Frames are dropped, never queued without bound, when the server falls
+    Without pacing, a run faster than real time would make more frames than anyone can
+    watch: a due frame is also skipped when the last one went out less than 1/fps s of wall
+    time before (at most fps frames per wall-clock second too; the last state of the run is
+    sent by close()). Frames are dropped, never queued without bound, when the server falls
     behind.
     """
 
@@ -443,7 +443,7 @@ class LiveViewer:
         self.realtime = realtime
         self.keep_open = keep_open
         self.frames = 0  # frames sent
-        self.skipped = 0  # frames due less than 1/MAX_WALL_FPS wall seconds after the last one
+        self.skipped = 0  # frames due less than 1/fps wall seconds after the last one
         self.dropped = 0  # frames skipped because the server was behind
         self._server: _OwnedServer | None = None
         self._link: _Link | None = None
@@ -476,6 +476,7 @@ class LiveViewer:
         self._max_inflight = 120 * (1 if self._link.batch else len(self._encoder.paths) + n)
         self._wall0: float | None = None
         self._last_wall = -math.inf
+        self._wall_period = 1.0 / self.fps
         self._pending: tuple[np.ndarray, ...] | None = None
 
     def __call__(self, step: int, t: float, q: np.ndarray, xd: np.ndarray, e1: np.ndarray, kq: np.ndarray) -> None:
@@ -490,7 +491,7 @@ class LiveViewer:
             if delay > 0:
                 time.sleep(delay)
                 now += delay
-        elif now - self._last_wall < 1.0 / MAX_WALL_FPS:
+        elif now - self._last_wall < self._wall_period:
             # Faster than a browser can show: skip, keeping a copy for close() to send in case
             # this is the last state of the run.
             self.skipped += 1

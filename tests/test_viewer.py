@@ -29,7 +29,6 @@ from meshcat.path import Path as MeshcatPath  # noqa: E402
 from blf_pin._meshcat_server import pack_batch, unpack_batch  # noqa: E402
 from blf_pin.model import RobotModel  # noqa: E402
 from blf_pin.viewer import (  # noqa: E402
-    MAX_WALL_FPS,
     LiveViewer,
     Recorder,
     ViewerError,
@@ -176,6 +175,51 @@ def test_server_keeps_answering_after_many_browser_connections(robot):
         viewer.close()
 
 
+def scene_messages(ws_url: str, quiet: float = 1.0) -> list[dict]:
+    """What a browser connecting to ws_url receives (the server's scene), decoded."""
+    import tornado.websocket
+
+    async def receive() -> list[dict]:
+        ws = await tornado.websocket.websocket_connect(ws_url)
+        got = []
+        while True:
+            try:
+                message = await asyncio.wait_for(ws.read_message(), quiet)
+            except asyncio.TimeoutError:
+                break
+            if message is None:
+                break
+            got.append(umsgpack.unpackb(message))
+        ws.close()
+        return got
+
+    return asyncio.run(receive())
+
+
+def test_stream_to_a_server_the_user_runs(robot):
+    """--zmq-url: plain meshcat commands (no batches), and the user's server stays up."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    server = subprocess.Popen([sys.executable, "-m", "blf_pin._meshcat_server"], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, env=env)
+    try:
+        zmq_url = server.stdout.readline().decode().strip().removeprefix("zmq_url=")
+        web_url = server.stdout.readline().decode().strip().removeprefix("web_url=")
+        viewer = LiveViewer(robot, zmq_url=zmq_url)
+        assert viewer.url == web_url and not viewer._link.batch
+        q = np.array([0.2, -0.5])
+        feed(viewer, q)
+        viewer.close()
+        assert server.poll() is None  # not ours to stop
+        expected = robot.compute_joint_placements(q, np.zeros((2, 4, 4)))[1]
+        scene = scene_messages(web_url.replace("http://", "ws://").replace("/static/", "/"))
+        joint2 = [m for m in scene if m["type"] == "set_transform" and m["path"] == "/meshcat/blf/robot/joint2"]
+        np.testing.assert_allclose(np.array(joint2[-1]["matrix"]).reshape(4, 4).T, expected, atol=1e-12)
+        assert any(m["type"] == "set_object" and m["path"].startswith("/meshcat/blf/ghost/joint2/") for m in scene)
+    finally:
+        server.stdin.close()
+        server.wait(timeout=5)
+
+
 def test_realtime_paces_simulated_time_against_the_wall_clock(robot):
     viewer = LiveViewer(robot, realtime=2.0)
     q = np.zeros(2)
@@ -243,6 +287,34 @@ def test_cli_viewer_options_need_view(tmp_path):
     assert done.returncode == 2 and "--zmq-url needs --view" in done.stderr
 
 
+def test_cli_keep_open_serves_until_interrupted(tmp_path):
+    import signal
+    import urllib.request
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-m", "blf_pin", "run", str(CASE2), "--out", str(tmp_path / "run"),
+                             "--no-plots", "--view", "--keep-open"], cwd=ROOT, env=env, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        lines = []
+        while not any("still serving" in x for x in lines):
+            line = proc.stdout.readline()
+            assert line, f"the run ended without keeping the viewer open: {proc.stderr.read()}"
+            lines.append(line)
+        url = next(x for x in lines if x.startswith("viewer: ")).split()[1]
+        with urllib.request.urlopen(url, timeout=5) as page:  # still served after the run
+            assert page.status == 200 and b"MeshCat" in page.read()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    port = int(url.rsplit(":", 1)[1].split("/")[0])
+    with socket.socket() as s:
+        assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
 def test_cli_view_streams_and_stops_its_server(tmp_path):
     done = cli("run", str(CASE2), "--out", str(tmp_path / "run"), "--no-plots", "--view")
     assert done.returncode == 0, done.stderr
@@ -298,7 +370,7 @@ def test_browser_live_page_shows_the_robot_and_follows_it(chromium, robot):
         first = wait_shot(page, lambda png: browser.foreground(png) > 5000, 30, "the robot on the live page")
         shown = browser.foreground(first)
 
-        time.sleep(2 / MAX_WALL_FPS)  # frames closer than that in wall time are skipped
+        time.sleep(2 / 30)  # frames closer than 1/fps in wall time are skipped
         feed(viewer, np.array([-0.3, 0.6]), kq=(0.35, 0.7), t0=1.0)  # live state: the arm moves
         wait_for(lambda: browser.changed(first, shot(page)) > 1000, 10, "the live page to follow q")
 
