@@ -127,8 +127,11 @@ def _cmd_run(args) -> int:
             recorder = Recorder(s.robot, fps=args.fps)
             callbacks.append(recorder)
         if args.view:
+            import numpy as np
+
+            frame = np.vstack([s.q0, s.reference.sample(np.linspace(0.0, s.duration, 200)).value])
             viewer = LiveViewer(s.robot, zmq_url=args.zmq_url, fps=args.fps, realtime=args.realtime,
-                                keep_open=args.keep_open)
+                                keep_open=args.keep_open, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
     result = run(s, callbacks=callbacks)

@@ -110,7 +110,7 @@ class _Scene:
     Moving nodes, in this order: robot joints (n), ghost joints (n), readout bars (n).
     """
 
-    def __init__(self, robot: RobotModel, vis: meshcat.Visualizer) -> None:
+    def __init__(self, robot: RobotModel, vis: meshcat.Visualizer, frame: np.ndarray | None = None) -> None:
         self.robot = robot
         n = self.n = robot.n
         vis["blf"].delete()
@@ -120,59 +120,61 @@ class _Scene:
         self.bar_paths = [f"{READOUT}/{name}/bar" for name in names]
         self.paths = [*robot.meshcat_node_names(ROBOT), *robot.meshcat_node_names(GHOST), *self.bar_paths]
 
-        # Layout from the arm at its neutral configuration, in the x-z plane (view along +y).
-        pts = robot.compute_visual_origins(robot.neutral())
-        pts = np.vstack([pts, np.zeros(3)])
-        reach = float(np.max(np.linalg.norm(pts, axis=1))) + 0.03
-        x0, x1 = float(pts[:, 0].min()) - 0.05 * reach, float(pts[:, 0].max()) + 0.05 * reach
-        z0, z1 = float(pts[:, 2].min()) - 0.35 * reach, float(pts[:, 2].max()) + 0.35 * reach
-        # Readouts above the arm: label, then a bar of full length `bar_len` at ratio 1.
-        bar_h = 0.035 * reach
+        # Layout in the x-z plane (the camera looks along +y): the box around the visuals'
+        # origins over the configurations to frame, with a margin for the visuals' size.
+        configurations = np.atleast_2d(robot.neutral() if frame is None else np.asarray(frame, dtype=float))
+        configurations = configurations[:: max(1, len(configurations) // 100)]
+        pts = np.vstack([np.zeros((1, 3)), *(robot.compute_visual_origins(q) for q in configurations)])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        margin = 0.08 * float(np.max(hi - lo)) + 0.02  # [m]
+        x0, x1 = lo[0] - margin, hi[0] + margin
+        z0, z1 = lo[2] - margin, hi[2] + margin
+        width = x1 - x0
+        # Readouts above: per joint a label, then a track whose full length is the bound.
+        bar_h = self.bar_h = 0.03 * width
         row = 1.8 * bar_h
-        self.bar_len = 0.55 * (x1 - x0)
-        label_w = 0.22 * (x1 - x0)
-        self.bar_x = x0 + label_w + 0.03 * reach
-        top = z1 + row * n
-        self.bar_z = [top - row * (j + 0.5) for j in range(n)]
-        self.bar_h = bar_h
+        label_w = 0.26 * width
+        self.bar_len = 0.62 * width
+        self.bar_x = x0 + label_w + 0.02 * width
+        top = z1 + row * (n + 1)
+        self.bar_z = [top - row * (j + 1.5) for j in range(n)]
+        labels = [(READOUT + "/header", "|e1| / k_q", top - 0.5 * row, self.bar_x + 0.5 * label_w)]
         for j, name in enumerate(names):
             node = vis[f"{READOUT}/{name}"]
             z = self.bar_z[j]
-            track = mg.Box([self.bar_len, 0.002, 1.3 * bar_h])
-            node["track"].set_object(track, mg.MeshBasicMaterial(color=0xE6E6E6))
+            node["track"].set_object(mg.Box([self.bar_len, 0.002, 1.3 * bar_h]), mg.MeshBasicMaterial(color=0xE6E6E6))
             node["track"].set_transform(_translation(self.bar_x + self.bar_len / 2, 0.01, z))
-            node["limit"].set_object(mg.Box([0.006 * reach, 0.004, 1.6 * bar_h]), mg.MeshBasicMaterial(color=0x880000))
+            node["limit"].set_object(mg.Box([0.006 * width, 0.004, 1.6 * bar_h]), mg.MeshBasicMaterial(color=0x880000))
             node["limit"].set_transform(_translation(self.bar_x + self.bar_len, 0.0, z))
             node["bar"].set_object(mg.Box([1.0, 0.01, bar_h]), mg.MeshBasicMaterial(color=_hex(ratio_colour(0.0))))
-            text = mg.GenericTexture(
-                {"type": "_text", "text": f"{name}  |e1|/k_q", "font_size": 36, "font_face": "sans-serif"}
-            )
-            label = mg.MeshBasicMaterial(map=text, transparent=True)
-            node["label"].set_object(_Plane(label_w, label_w), label)
-            node["label"].set_transform(
-                _translation(x0 + label_w / 2, 0.0, z) @ _rot_x(math.pi / 2)
-            )
-        vis[READOUT].set_transform(np.eye(4))
+            labels.append((f"{READOUT}/{name}/label", name, z, x0 + label_w / 2))
+        for path, text, z, x in labels:
+            # meshcat's "_text" texture: a 256 x 256 canvas, the text centred and shrunk to fit.
+            texture = mg.GenericTexture({"type": "_text", "text": text, "font_size": 40, "font_face": "sans-serif"})
+            material = mg.MeshBasicMaterial(map=texture, transparent=True, depthWrite=False)
+            vis[path].set_object(_Plane(label_w, label_w), material)
+            # The text sits on the canvas' middle line: lower the plane to centre the glyphs.
+            vis[path].set_transform(_translation(x, 0.0, z - 0.055 * label_w) @ _rot_x(math.pi / 2))  # faces -y
 
         # Background, grid and axes off; camera looking along +y at the centre of the layout.
         vis["/Background"].set_property("top_color", list(BACKGROUND))
         vis["/Background"].set_property("bottom_color", list(BACKGROUND))
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
-        top += 0.5 * row
-        cx, cz = 0.5 * (x0 + x1), 0.5 * (z0 + top)
-        half_h, half_w = 0.5 * (top - z0), 0.5 * (x1 - x0)
+        cx, cy, cz = 0.5 * (x0 + x1), 0.5 * (lo[1] + hi[1]), 0.5 * (z0 + top)
+        half_h, half_w = 0.5 * (top - z0), 0.5 * width
         tan = math.tan(math.radians(CAMERA_FOV / 2))
-        dist = 1.08 * max(half_h / tan, half_w / (tan * 4.0 / 3.0))  # fits a 4:3 or wider pane
+        dist = 1.05 * max(half_h / tan, half_w / (tan * 4.0 / 3.0))  # fits a 4:3 or wider pane
+        dist += cy - lo[1] + margin  # from the front of the box, not its middle
         # meshcat's orbit controls look at the world origin whatever /Cameras/default's
         # transform: move the scene so that the centre of the layout is at the origin, and
         # place the camera in its parent frame (rotated +90 deg about x: (x, z, -y) of the
         # world), i.e. at -y, looking along +y with z up.
-        vis["blf"].set_transform(_translation(-cx, 0.0, -cz))
+        vis["blf"].set_transform(_translation(-cx, -cy, -cz))
         vis["/Cameras/default"].set_transform(np.eye(4))
         camera = vis["/Cameras/default/rotated/<object>"]
         camera.set_property("fov", CAMERA_FOV)
-        camera.set_property("position", [0.0, 0.0, dist])
+        camera.set_property("position", [0.0, 0.0, float(dist)])
 
         self._bar = np.tile(np.eye(4), (n, 1, 1))
         for j in range(n):
@@ -424,7 +426,8 @@ class LiveViewer:
     watch: a due frame is also skipped when the last one went out less than 1/fps s of wall
     time before (at most fps frames per wall-clock second too; the last state of the run is
     sent by close()). Frames are dropped, never queued without bound, when the server falls
-    behind.
+    behind. The camera frames the arm over `frame`, configurations [rad] (k x n) such as
+    samples of x_d(t); by default the neutral configuration.
     """
 
     def __init__(
@@ -436,6 +439,7 @@ class LiveViewer:
         realtime: float | None = None,
         keep_open: bool = False,
         connect_timeout: float = 3.0,
+        frame: np.ndarray | None = None,
     ) -> None:
         self.fps = _check_fps(fps)
         if realtime is not None and not (math.isfinite(realtime) and realtime > 0):
@@ -456,7 +460,7 @@ class LiveViewer:
         self.zmq_url = zmq_url
         try:
             self._link = _Link(zmq_url, batch=self._server is not None)
-            self._scene = _Scene(robot, meshcat.Visualizer(window=_LinkWindow(self._link)))
+            self._scene = _Scene(robot, meshcat.Visualizer(window=_LinkWindow(self._link)), frame)
             if not self._link.flush(max(connect_timeout, 5.0)):
                 raise ViewerError(f"the meshcat server at {zmq_url} stopped answering while the scene was loaded")
         except BaseException:
@@ -569,7 +573,8 @@ class Recorder:
 
     Needs neither a server nor a browser. save() writes one file: meshcat's viewer bundle
     (three.js included) inlined, the scene, and a meshcat animation of robot, ghost and
-    readouts that plays (looping) with no network access.
+    readouts that plays (looping) with no network access. The camera frames the recorded
+    motion.
     """
 
     def __init__(self, robot: RobotModel, *, fps: float = 30.0) -> None:
@@ -601,7 +606,7 @@ class Recorder:
         path = Path(path)
         log = _CommandLog()
         vis = meshcat.Visualizer(window=log)
-        scene = _Scene(self.robot, vis)
+        scene = _Scene(self.robot, vis, np.vstack([self._q, self._xd]))
         n, k = self.robot.n, len(self._t)
         frames = np.empty((k, 3 * n, 4, 4))
         for i in range(k):
