@@ -2,6 +2,7 @@
 
     blf-pin run SCENARIO [--out DIR] [--no-plots]
     blf-pin check SCENARIO
+    blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
 written), 2 bad input (one line on stderr naming file, key and value).
@@ -38,7 +39,25 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
+    _add_compare(sub)
     return p
+
+
+def _add_compare(sub) -> None:
+    c = sub.add_parser("compare", help="run a scenario under several barriers and compare them")
+    c.add_argument("scenario", type=Path, help="scenario YAML file")
+    c.add_argument("--barriers", default=None, help="comma-separated barrier names (default: the scenario's "
+                                                    "compare.barriers, else all)")
+    c.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>_compare)")
+    c.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    c.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: one per barrier, "
+                                                                    "at most the number of cores)")
+
+
+def _positive_int(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return int(text)
 
 
 def _fmt(x) -> str:
@@ -104,10 +123,30 @@ def _cmd_run(args) -> int:
     return EXIT_OK
 
 
+def _cmd_compare(args) -> int:
+    from .compare import compare, notes, parse_barriers, text_table, write_comparison
+
+    barriers = parse_barriers(args.barriers) if args.barriers is not None else None
+    s = _load(args.scenario)
+    out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    c = compare(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs)
+    written = write_comparison(c, out, plots=not args.no_plots)
+    print(f"{s.name}: {len(c.barriers)} barriers, same k1, K2, observer and disturbance")
+    print(text_table(c))
+    for line in notes(c)[3:]:
+        print(line)
+    print(f"wrote {out}/ ({', '.join(p.name for p in written)}; {', '.join(b + '/' for b in c.barriers)})")
+    for b in c.failed:
+        print(f"blf-pin: run failed: {b}: {c.result(b).failure}", file=sys.stderr)
+    return EXIT_RUN_FAILED if c.failed else EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"run": _cmd_run, "check": _cmd_check}[args.command](args)
+        return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare}[args.command](args)
     except (ScenarioError, ModelError) as error:
         print(f"blf-pin: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -11,6 +11,19 @@ from __future__ import annotations
 class BlfError(Exception):
     """Base class of every error blf-pin raises on purpose."""
 
+    def __reduce__(self):
+        # The subclasses take keyword-only arguments, which the default Exception pickling
+        # (cls(*args)) cannot pass: rebuild from args and attributes instead, so that errors
+        # cross process boundaries (blf_pin.compare runs each barrier in its own process).
+        return _restore, (type(self), self.args, self.__dict__)
+
+
+def _restore(cls: type[BlfError], args: tuple, state: dict) -> BlfError:
+    error = cls.__new__(cls)
+    Exception.__init__(error, *args)
+    error.__dict__.update(state)
+    return error
+
 
 class ScenarioError(BlfError):
     """A scenario file or value is invalid: the message names file, key and value."""

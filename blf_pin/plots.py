@@ -96,3 +96,69 @@ def plot_run(r: SimResult, out: Path, *, observer: bool) -> list[Path]:
     if observer:
         paths.append(plot_disturbance(r, out / "disturbance.png"))
     return paths
+
+
+# ---- comparison figures ----
+_STYLES = ("-", "--", ":", "-.")
+
+
+def _overlay(results: dict[str, SimResult], path: Path, attr: str, title: str, unit: str, *,
+             bound: bool = False, axes=None) -> None:
+    """One signal of every run, overlaid per joint; e1 with +-k_q and a cross at each breach."""
+    own = axes is None
+    if own:
+        first = next(iter(results.values()))
+        fig, axes = _grid(first.n, title)
+    for i, (name, r) in enumerate(results.items()):
+        style = dict(color=f"C{i}", ls=_STYLES[i % len(_STYLES)], lw=1.3 if i == 0 else 1.1)
+        data = getattr(r, attr)
+        for j, ax in enumerate(axes):
+            ax.plot(r.t, data[:, j], label=name, **style)
+            breach = r.breach
+            if bound and breach is not None and breach.joint == r.joint_names[j]:
+                ax.plot([breach.t], [breach.e1], "x", color=f"C{i}", ms=8, mew=2)
+    for j, ax in enumerate(axes):
+        ax.axhline(0.0, color="k", lw=0.5)
+        if bound:
+            # the bound is the same for every run (same scenario): draw it from the longest run
+            r = max(results.values(), key=lambda x: x.steps)
+            kq = r.kq[:, j]
+            if (kq < 1e6).all():
+                ax.plot(r.t, kq, color="k", lw=0.9, label="± k_q")
+                ax.plot(r.t, -kq, color="k", lw=0.9)
+            else:
+                ax.text(0.01, 0.04, f"k_q = {kq[0]:.3g}: the bound is off the scale", transform=ax.transAxes,
+                        fontsize=7)
+        ax.set_ylabel(f"{next(iter(results.values())).joint_names[j]} [{unit}]")
+        ax.legend(loc="upper right", fontsize=7, ncol=len(results) + 1)
+    if own:
+        _save(fig, path)
+
+
+def plot_comparison(results: dict[str, SimResult], out: Path, *, title: str = "") -> list[Path]:
+    """Overlaid figures of the runs of one scenario under several barriers, into `out`.
+
+    compare_e1.png (with +-k_q and the breaches), compare_e2.png, compare_tau.png, and
+    comparison.png: the three as columns of one figure, one row per joint.
+    """
+    specs = [("e1", "position error e1 = q - x_d", "rad", True, "compare_e1.png"),
+             ("e2", "velocity error e2 = dq - alpha", "rad/s", False, "compare_e2.png"),
+             ("tau", "control torque tau", "N m", False, "compare_tau.png")]
+    paths = []
+    for attr, what, unit, bound, file in specs:
+        _overlay(results, out / file, attr, f"{title}: {what}", unit, bound=bound)
+        paths.append(out / file)
+    n = next(iter(results.values())).n
+    fig, grid = plt.subplots(n, 3, figsize=(15.0, 1.2 + 2.4 * n), sharex=True, squeeze=False)
+    fig.suptitle(f"{title}: " + ", ".join(results))
+    for col, (attr, what, unit, bound, _) in enumerate(specs):
+        _overlay(results, out, attr, what, unit, bound=bound, axes=grid[:, col])
+        grid[0, col].set_title(what, fontsize=9)
+        grid[-1, col].set_xlabel("t [s]")
+    fig.tight_layout()
+    tmp = out / ".comparison.tmp.png"
+    fig.savefig(tmp, dpi=_DPI)
+    plt.close(fig)
+    tmp.replace(out / "comparison.png")
+    paths.append(out / "comparison.png")
+    return paths

@@ -1,0 +1,389 @@
+"""Compare barriers on one scenario: the paper's section 4.3 (case 3), for any robot.
+
+Every barrier runs the same scenario: same robot, reference, bound k_q(t), gains k1, K2,
+observer and disturbance; only V(e, k) changes (DESIGN.md section 1):
+
+    alpha = x_d' - k1 e1 - k_q' B,     tau = C0 q' + G0 + M0 alpha' - f_hat - K2 e2 - phi,
+
+with phi = dV/de and B = (dV/dk)/(dV/de) of that barrier. `quadratic` (V = e^2/2, phi = e,
+B = 0) is the unconstrained backstepping / computed-torque law. The runs are independent
+and each is done in its own process (it re-loads the scenario file: the Pinocchio model is
+not shared across processes).
+
+A breach is a result, not a failure: a constraining barrier's run stops at the first step
+with |e1_j| >= k_q,j (its barrier is undefined beyond), the quadratic law's run carries on
+and its first breach is recorded. Per joint j the comparison reports
+
+    max |e1_j| / k_q,j                  rms e1_j for t >= transient       rms e2_j
+    max |tau_j|                         int tau_j^2 dt (effort, ZOH: sum tau_k^2 dt)
+    t_kq0:  first t* with |e1_j(t)| <= 0.05 k_q,j(0) for every logged t >= t*
+    t_e0:   first t* with |e1_j(t)| <= 0.05 |e1_j(0)| for every logged t >= t*
+    margin: min_t (k_q,j - |e1_j|)  (< 0: how far the bound was exceeded)
+
+t_kq0 is the issue's "time to enter and stay within 5% of the bound's initial value"; it
+is 0 whenever 0.05 k_q(0) exceeds every error, e.g. with k_q = 1e8 in case 3, where t_e0
+(settling to 5% of the initial error) is the meaningful one. Both are None ("never") when
+the last logged sample is outside, or the run stopped early. The row `all` aggregates the
+joints: max of maxima, times and margins; rms over all joints; sum of the effort integrals.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .barrier import BARRIERS
+from .exceptions import ConstraintBreach, ScenarioError
+from .result import SimResult
+
+SETTLE_FRACTION = 0.05  # "within 5%" of the settling times
+TRANSIENT = 5.0  # [s], start of the "after the transient" window of rms e1
+
+
+def parse_barriers(text: str) -> tuple[str, ...]:
+    """Barrier names of the --barriers option: comma-separated, known, each once."""
+    names = tuple(part.strip() for part in text.split(","))
+    known = ", ".join(BARRIERS)
+    for name in names:
+        if name not in BARRIERS:
+            raise ScenarioError(f"unknown barrier {name!r}; known: {known}", key="--barriers")
+        if names.count(name) > 1:
+            raise ScenarioError(f"barrier {name!r} given more than once", key="--barriers")
+    return names
+
+
+def settling_time(t: np.ndarray, e: np.ndarray, threshold: float) -> float | None:
+    """First t* such that |e(t)| <= threshold at every logged t >= t*; None if never."""
+    outside = np.flatnonzero(~(np.abs(e) <= threshold))
+    if outside.size == 0:
+        return float(t[0]) if t.size else None
+    i = int(outside[-1]) + 1
+    return float(t[i]) if i < t.size else None
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row of the comparison table: one barrier and one joint (or `all` joints)."""
+
+    barrier: str
+    joint: str
+    bound_held: bool
+    max_e1_over_kq: float | None
+    rms_e1_after_transient: float | None  # [rad]
+    rms_e2: float | None  # [rad/s]
+    max_abs_tau: float | None  # [N m]
+    tau_squared_integral: float | None  # [N^2 m^2 s]
+    t_within_5pct_kq0: float | None  # [s]
+    t_within_5pct_e1_0: float | None  # [s]
+    min_margin: float | None  # min_t (k_q - |e1|) [rad]; < 0 after a breach
+    breach_t: float | None  # [s], first breach
+    breach_joint: str | None
+    breach_by: float | None  # |e1| - k_q at the first breach [rad]
+    stopped_at: float | None  # [s], the last logged time when the run stopped early
+    failure: str | None  # why a run failed other than by a breach (non-finite values)
+
+
+def _rms(x: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(x * x))) if x.size else None
+
+
+def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) -> tuple[Row, ...]:
+    """The comparison rows of one run: one per joint, then `all`."""
+    b = result.breach
+    failure = None if result.failure is None or isinstance(result.failure, ConstraintBreach) else str(result.failure)
+    common = dict(
+        barrier=barrier,
+        breach_t=None if b is None else b.t, breach_joint=None if b is None else b.joint,
+        breach_by=None if b is None else abs(b.e1) - b.k_q,
+        stopped_at=None if result.completed or not result.steps else float(result.t[-1]), failure=failure,
+    )
+    t, after = result.t, result.t >= transient
+    with np.errstate(invalid="ignore"):
+        abs_e1 = np.abs(result.e1)
+        ratio = abs_e1 / result.kq
+        margin = result.kq - abs_e1
+    rows = []
+    for j, name in enumerate(result.joint_names):
+        e1 = result.e1[:, j]
+        tau = result.tau[:, j]
+        kq0 = float(result.kq[0, j]) if result.steps else math.nan
+        e0 = abs(float(e1[0])) if result.steps else 0.0
+        done = result.completed
+        rows.append(Row(
+            joint=name,
+            bound_held=bool(np.all(abs_e1[:, j] < result.kq[:, j])),
+            max_e1_over_kq=_finite_max(ratio[:, j]),
+            rms_e1_after_transient=_rms(e1[after]) if after.any() else None,
+            rms_e2=_rms(result.e2[:, j]),
+            max_abs_tau=_finite_max(np.abs(tau)),
+            tau_squared_integral=float(np.sum(tau[:-1] ** 2) * result.dt) if result.steps > 1 else 0.0,
+            t_within_5pct_kq0=settling_time(t, e1, SETTLE_FRACTION * kq0) if done and math.isfinite(kq0) else None,
+            t_within_5pct_e1_0=settling_time(t, e1, SETTLE_FRACTION * e0) if done and e0 > 0 else None,
+            min_margin=_finite_min(margin[:, j]),
+            **common,
+        ))
+    n = len(rows)
+
+    def agg(attr: str, how: str) -> float | None:
+        vals = [getattr(r, attr) for r in rows]
+        if any(v is None for v in vals):
+            return None
+        if how == "max":
+            return max(vals)
+        if how == "min":
+            return min(vals)
+        if how == "sum":
+            return float(sum(vals))
+        return math.sqrt(sum(v * v for v in vals) / n)  # rms over joints (equal sample counts)
+
+    rows.append(Row(
+        joint="all",
+        bound_held=result.constraint_satisfied,
+        max_e1_over_kq=agg("max_e1_over_kq", "max"),
+        rms_e1_after_transient=agg("rms_e1_after_transient", "rms"),
+        rms_e2=agg("rms_e2", "rms"),
+        max_abs_tau=agg("max_abs_tau", "max"),
+        tau_squared_integral=agg("tau_squared_integral", "sum"),
+        t_within_5pct_kq0=agg("t_within_5pct_kq0", "max"),
+        t_within_5pct_e1_0=agg("t_within_5pct_e1_0", "max"),
+        min_margin=agg("min_margin", "min"),
+        **common,
+    ))
+    return tuple(rows)
+
+
+def _finite_max(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(x.max()) if x.size else None
+
+
+def _finite_min(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(x.min()) if x.size else None
+
+
+# ====================================================================== running
+@dataclass(frozen=True)
+class _Task:
+    """What a worker process needs: a scenario file, a barrier, where to write (or None)."""
+
+    path: str
+    barrier: str
+    out: str | None
+    plots: bool
+    transient: float
+
+
+def _run_task(task: _Task) -> SimResult:
+    """Worker: load the scenario, run it under one barrier, write its own files."""
+    from .scenario import load_scenario
+
+    return _run_loaded(load_scenario(task.path), task)
+
+
+def _run_loaded(scenario: Any, task: _Task) -> SimResult:
+    from .simulate import run
+
+    result = run(scenario, barrier=task.barrier, stop_on_breach=True)
+    if task.out is not None:
+        write_barrier_run(scenario, result, task.barrier, Path(task.out), plots=task.plots, transient=task.transient)
+    return result
+
+
+def write_barrier_run(scenario: Any, result: SimResult, barrier: str, out: Path, *, plots: bool,
+                      transient: float = TRANSIENT) -> list[Path]:
+    """One run's own files (DESIGN.md section 4) in `out`; scenario.yaml names its barrier."""
+    from .output import write_run
+    from .scenario import dump_resolved
+
+    resolved = dict(scenario.resolved)
+    resolved["controller"] = dict(resolved["controller"], barrier=barrier)
+    metrics = result.metrics(transient=transient)
+    metrics["barrier"] = barrier
+    if scenario.path is not None:
+        metrics["scenario_file"] = str(scenario.path)
+    written = write_run(result, metrics, dump_resolved(replace(scenario, barrier=barrier, resolved=resolved)), out)
+    if plots and result.steps > 1:
+        from .plots import plot_run
+
+        written += plot_run(result, out, observer=scenario.kf is not None)
+    return written
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The runs of one scenario under several barriers, in the order given."""
+
+    scenario: str
+    barriers: tuple[str, ...]
+    results: tuple[SimResult, ...]
+    transient: float = TRANSIENT
+
+    def result(self, barrier: str) -> SimResult:
+        return self.results[self.barriers.index(barrier)]
+
+    def rows(self) -> list[Row]:
+        """Every row: per barrier, its joints then `all`."""
+        return [row for b, r in zip(self.barriers, self.results) for row in summarize(r, b, transient=self.transient)]
+
+    def summary(self) -> list[Row]:
+        """The `all` row of each barrier."""
+        return [row for row in self.rows() if row.joint == "all"]
+
+    @property
+    def failed(self) -> tuple[str, ...]:
+        """Barriers whose run failed other than by a breach (e.g. non-finite values)."""
+        return tuple(b for b, r in zip(self.barriers, self.results)
+                     if r.failure is not None and not isinstance(r.failure, ConstraintBreach))
+
+
+def compare(scenario: Any, barriers: Sequence[str] | None = None, *, out: Path | None = None,
+            plots: bool = True, workers: int | None = None, transient: float = TRANSIENT) -> Comparison:
+    """Run `scenario` under each barrier (default: its `compare.barriers`).
+
+    With a scenario loaded from a file and more than one worker, each barrier runs in its own
+    process (workers default to min(len(barriers), os.cpu_count())); otherwise in this one.
+    With `out`, each run writes its own files to out/<barrier>/ (see write_barrier_run).
+    """
+    names = tuple(barriers) if barriers is not None else tuple(scenario.compare_barriers)
+    for name in names:
+        if name not in BARRIERS:
+            raise ScenarioError(f"unknown barrier {name!r}; known: {', '.join(BARRIERS)}", key="barriers")
+    if len(set(names)) != len(names) or not names:
+        raise ScenarioError(f"expected distinct barrier names, got {list(names)}", key="barriers")
+    if workers is None:
+        workers = min(len(names), os.cpu_count() or 1)
+    tasks = [_Task(str(scenario.path) if scenario.path is not None else "", b,
+                   None if out is None else str(Path(out) / b), plots, transient) for b in names]
+    if workers > 1 and scenario.path is not None and len(names) > 1:
+        if out is not None and plots:
+            from . import plots as _  # noqa: F401 (imported once here, inherited by forked workers)
+        with ProcessPoolExecutor(max_workers=min(workers, len(names))) as pool:
+            results = tuple(pool.map(_run_task, tasks))
+    else:
+        results = tuple(_run_loaded(scenario, task) for task in tasks)
+    return Comparison(scenario.name, names, results, transient)
+
+
+# ====================================================================== tables
+_COLUMNS = (  # (header, Row attribute, format)
+    ("barrier", "barrier", "s"),
+    ("bound held", "bound_held", "b"),
+    ("first breach", None, "breach"),
+    ("max |e1|/k_q", "max_e1_over_kq", ".3g"),
+    ("rms e1 t>={T} [rad]", "rms_e1_after_transient", ".3g"),
+    ("rms e2 [rad/s]", "rms_e2", ".3g"),
+    ("max |tau| [N m]", "max_abs_tau", ".4g"),
+    ("int tau^2 dt [N^2 m^2 s]", "tau_squared_integral", ".5g"),
+    ("t in 5% k_q(0) [s]", "t_within_5pct_kq0", ".3f"),
+    ("t in 5% |e1(0)| [s]", "t_within_5pct_e1_0", ".3f"),
+    ("min margin [rad]", "min_margin", ".3g"),
+)
+
+
+def _cell(row: Row, attr: str | None, fmt: str) -> str:
+    if attr is None:  # the breach: when, which joint, by how much
+        if row.breach_t is None:
+            return "none" if row.failure is None else "failed"
+        return f"t={row.breach_t:.3f} s {row.breach_joint} by {row.breach_by:.2g} rad"
+    value = getattr(row, attr)
+    if fmt == "b":
+        return "yes" if value else "NO"
+    if value is None:
+        return "never" if attr.startswith("t_within") else "-"
+    return format(value, fmt)
+
+
+def _headers(c: Comparison) -> list[str]:
+    return [h.replace("{T}", f"{c.transient:g}s") for h, _, _ in _COLUMNS]
+
+
+def _grid(c: Comparison, rows: list[Row]) -> list[list[str]]:
+    return [[_cell(r, attr, fmt) for _, attr, fmt in _COLUMNS] for r in rows]
+
+
+def notes(c: Comparison) -> list[str]:
+    """What the table's terms mean, and what stopped or failed."""
+    out = [
+        f"Same scenario ({c.scenario}), gains, observer and disturbance for every barrier; one row per "
+        "barrier aggregates the joints (max of maxima, times and margins; rms over joints; sum of efforts).",
+        f"t in 5% k_q(0): first t after which |e1| <= 0.05 k_q(0) for good (0 when k_q is huge, e.g. 1e8); "
+        f"t in 5% |e1(0)|: the same against 5% of the initial error; 'never' if not reached by the end.",
+        "min margin = min over t of k_q - |e1| (negative: the bound was exceeded by that much).",
+    ]
+    for b, r in zip(c.barriers, c.results):
+        if isinstance(r.failure, ConstraintBreach):
+            out.append(f"{b}: stopped at the breach (its barrier is undefined beyond |e1| = k_q): {r.failure}")
+        elif r.failure is not None:
+            out.append(f"{b}: FAILED: {r.failure}")
+        elif r.first_breach is not None:
+            out.append(f"{b}: does not enforce the bound; ran on past its first breach: {r.first_breach}")
+    return out
+
+
+def text_table(c: Comparison) -> str:
+    """The summary table as aligned text (for the terminal)."""
+    grid = [_headers(c)] + _grid(c, c.summary())
+    widths = [max(len(r[i]) for r in grid) for i in range(len(grid[0]))]
+    lines = ["  ".join(x.ljust(w) if i < 3 else x.rjust(w) for i, (x, w) in enumerate(zip(r, widths))) for r in grid]
+    return "\n".join(lines)
+
+
+def _md(headers: list[str], grid: list[list[str]]) -> list[str]:
+    esc = [[x.replace("|", "\\|") for x in r] for r in [headers] + grid]
+    return (["| " + " | ".join(esc[0]) + " |", "|" + "|".join(" --- " for _ in headers) + "|"]
+            + ["| " + " | ".join(r) + " |" for r in esc[1:]])
+
+
+def markdown(c: Comparison) -> str:
+    """comparison.md: the summary table, the per-joint table and the notes."""
+    per_joint = [r for r in c.rows() if r.joint != "all"]
+    headers = _headers(c)
+    lines = [f"# Comparison of barriers: {c.scenario}", ""] + _md(headers, _grid(c, c.summary()))
+    grid = [[g[0], r.joint] + g[1:] for r, g in zip(per_joint, _grid(c, per_joint))]
+    lines += ["", "## Per joint", ""] + _md([headers[0], "joint"] + headers[1:], grid)
+    lines += ["", "## Notes", ""] + [f"- {n}" for n in notes(c)]
+    return "\n".join(lines) + "\n"
+
+
+def csv_text(c: Comparison) -> str:
+    """comparison.csv: one row per barrier and joint (and `all`), every Row field, SI units."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    names = [f.name for f in fields(Row)]
+    writer.writerow(names)
+    for row in c.rows():
+        writer.writerow(["" if getattr(row, n) is None else _csv_value(getattr(row, n)) for n in names])
+    return buf.getvalue()
+
+
+def _csv_value(x: Any) -> str:
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, float):
+        return format(x, ".12g")
+    return str(x)
+
+
+def write_comparison(c: Comparison, out: Path, *, plots: bool = True) -> list[Path]:
+    """comparison.csv, comparison.md and (with plots) the overlaid figures, in `out`."""
+    from .output import write_text
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "comparison.csv", out / "comparison.md"]
+    write_text(csv_text(c), written[0])
+    write_text(markdown(c), written[1])
+    if plots:
+        from .plots import plot_comparison
+
+        written += plot_comparison(dict(zip(c.barriers, c.results)), out, title=c.scenario)
+    return written
