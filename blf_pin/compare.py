@@ -100,8 +100,11 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
     """The comparison rows of one run: one per joint, then `all`."""
     b = result.breach
     failure = None if result.failure is None or isinstance(result.failure, ConstraintBreach) else str(result.failure)
-    common = dict(
-        barrier=barrier,
+    # the run-level fields; the metrics are filled in per joint and for `all` below
+    base = Row(
+        barrier=barrier, joint="all", bound_held=result.constraint_satisfied,
+        max_e1_over_kq=None, rms_e1_after_transient=None, rms_e2=None, max_abs_tau=None,
+        tau_squared_integral=None, t_within_5pct_kq0=None, t_within_5pct_e1_0=None, min_margin=None,
         breach_t=None if b is None else b.t, breach_joint=None if b is None else b.joint,
         breach_by=None if b is None else abs(b.e1) - b.k_q,
         stopped_at=None if result.completed or not result.steps else float(result.t[-1]), failure=failure,
@@ -118,7 +121,8 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
         kq0 = float(result.kq[0, j]) if result.steps else math.nan
         e0 = abs(float(e1[0])) if result.steps else 0.0
         done = result.completed
-        rows.append(Row(
+        rows.append(replace(
+            base,
             joint=name,
             bound_held=bool(np.all(abs_e1[:, j] < result.kq[:, j])),
             max_e1_over_kq=_finite_max(ratio[:, j]),
@@ -129,7 +133,6 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
             t_within_5pct_kq0=settling_time(t, e1, SETTLE_FRACTION * kq0) if done and math.isfinite(kq0) else None,
             t_within_5pct_e1_0=settling_time(t, e1, SETTLE_FRACTION * e0) if done and e0 > 0 else None,
             min_margin=_finite_min(margin[:, j]),
-            **common,
         ))
     n = len(rows)
 
@@ -145,9 +148,8 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
             return float(sum(vals))
         return math.sqrt(sum(v * v for v in vals) / n)  # rms over joints (equal sample counts)
 
-    rows.append(Row(
-        joint="all",
-        bound_held=result.constraint_satisfied,
+    rows.append(replace(
+        base,
         max_e1_over_kq=agg("max_e1_over_kq", "max"),
         rms_e1_after_transient=agg("rms_e1_after_transient", "rms"),
         rms_e2=agg("rms_e2", "rms"),
@@ -156,7 +158,6 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
         t_within_5pct_kq0=agg("t_within_5pct_kq0", "max"),
         t_within_5pct_e1_0=agg("t_within_5pct_e1_0", "max"),
         min_margin=agg("min_margin", "min"),
-        **common,
     ))
     return tuple(rows)
 
@@ -233,7 +234,8 @@ class Comparison:
 
     def rows(self) -> list[Row]:
         """Every row: per barrier, its joints then `all`."""
-        return [row for b, r in zip(self.barriers, self.results) for row in summarize(r, b, transient=self.transient)]
+        pairs = zip(self.barriers, self.results, strict=True)
+        return [row for b, r in pairs for row in summarize(r, b, transient=self.transient)]
 
     def summary(self) -> list[Row]:
         """The `all` row of each barrier."""
@@ -242,7 +244,7 @@ class Comparison:
     @property
     def failed(self) -> tuple[str, ...]:
         """Barriers whose run failed other than by a breach (e.g. non-finite values)."""
-        return tuple(b for b, r in zip(self.barriers, self.results)
+        return tuple(b for b, r in zip(self.barriers, self.results, strict=True)
                      if r.failure is not None and not isinstance(r.failure, ConstraintBreach))
 
 
@@ -316,11 +318,11 @@ def notes(c: Comparison) -> list[str]:
     out = [
         f"Same scenario ({c.scenario}), gains, observer and disturbance for every barrier; one row per "
         "barrier aggregates the joints (max of maxima, times and margins; rms over joints; sum of efforts).",
-        f"t in 5% k_q(0): first t after which |e1| <= 0.05 k_q(0) for good (0 when k_q is huge, e.g. 1e8); "
-        f"t in 5% |e1(0)|: the same against 5% of the initial error; 'never' if not reached by the end.",
+        "t in 5% k_q(0): first t after which |e1| <= 0.05 k_q(0) for good (0 when k_q is huge, e.g. 1e8); "
+        "t in 5% |e1(0)|: the same against 5% of the initial error; 'never' if not reached by the end.",
         "min margin = min over t of k_q - |e1| (negative: the bound was exceeded by that much).",
     ]
-    for b, r in zip(c.barriers, c.results):
+    for b, r in zip(c.barriers, c.results, strict=True):
         if isinstance(r.failure, ConstraintBreach):
             out.append(f"{b}: stopped at the breach (its barrier is undefined beyond |e1| = k_q): {r.failure}")
         elif r.failure is not None:
@@ -334,8 +336,10 @@ def text_table(c: Comparison) -> str:
     """The summary table as aligned text (for the terminal)."""
     grid = [_headers(c)] + _grid(c, c.summary())
     widths = [max(len(r[i]) for r in grid) for i in range(len(grid[0]))]
-    lines = ["  ".join(x.ljust(w) if i < 3 else x.rjust(w) for i, (x, w) in enumerate(zip(r, widths))) for r in grid]
-    return "\n".join(lines)
+    def line(r: list[str]) -> str:  # text columns to the left, numbers to the right
+        return "  ".join(x.ljust(w) if i < 3 else x.rjust(w) for i, (x, w) in enumerate(zip(r, widths, strict=True)))
+
+    return "\n".join(line(r) for r in grid)
 
 
 def _md(headers: list[str], grid: list[list[str]]) -> list[str]:
@@ -349,7 +353,7 @@ def markdown(c: Comparison) -> str:
     per_joint = [r for r in c.rows() if r.joint != "all"]
     headers = _headers(c)
     lines = [f"# Comparison of barriers: {c.scenario}", ""] + _md(headers, _grid(c, c.summary()))
-    grid = [[g[0], r.joint] + g[1:] for r, g in zip(per_joint, _grid(c, per_joint))]
+    grid = [[g[0], r.joint] + g[1:] for r, g in zip(per_joint, _grid(c, per_joint), strict=True)]
     lines += ["", "## Per joint", ""] + _md([headers[0], "joint"] + headers[1:], grid)
     lines += ["", "## Notes", ""] + [f"- {n}" for n in notes(c)]
     return "\n".join(lines) + "\n"
@@ -385,5 +389,5 @@ def write_comparison(c: Comparison, out: Path, *, plots: bool = True) -> list[Pa
     if plots:
         from .plots import plot_comparison
 
-        written += plot_comparison(dict(zip(c.barriers, c.results)), out, title=c.scenario)
+        written += plot_comparison(dict(zip(c.barriers, c.results, strict=True)), out, title=c.scenario)
     return written
