@@ -8,6 +8,7 @@ The viewer (`blf_pin.viewer`) is optional and not imported here.
 """
 
 from .barrier import BARRIERS, Barrier, ImprovedLog, Log, Quadratic, Tan, make_barrier
+from .compare import Comparison, run_comparison
 from .controller import BLFController
 from .exceptions import BlfError, ConstraintBreach, ModelError, ScenarioError, SimulationError
 from .model import RobotModel, load_robot
@@ -20,8 +21,8 @@ from .simulate import Plant, run, simulate
 __version__ = "0.1.0"
 
 __all__ = [
-    "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "ConstraintBreach", "Disturbance",
+    "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
     "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
     "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "load_robot",
-    "load_scenario", "make_barrier", "run", "simulate",
+    "load_scenario", "make_barrier", "run", "run_comparison", "simulate",
 ]

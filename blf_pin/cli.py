@@ -124,14 +124,14 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import compare, notes, parse_barriers, text_table, write_comparison
+    from .compare import notes, parse_barriers, run_comparison, text_table, write_comparison
 
     barriers = parse_barriers(args.barriers) if args.barriers is not None else None
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
     if out.exists() and not out.is_dir():
         raise ScenarioError(f"--out {out}: exists and is not a folder")
-    c = compare(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs)
+    c = run_comparison(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs)
     written = write_comparison(c, out, plots=not args.no_plots)
     print(f"{s.name}: {len(c.barriers)} barriers, same k1, K2, observer and disturbance")
     print(text_table(c))

@@ -248,7 +248,7 @@ class Comparison:
                      if r.failure is not None and not isinstance(r.failure, ConstraintBreach))
 
 
-def compare(scenario: Any, barriers: Sequence[str] | None = None, *, out: Path | None = None,
+def run_comparison(scenario: Any, barriers: Sequence[str] | None = None, *, out: Path | None = None,
             plots: bool = True, workers: int | None = None, transient: float = TRANSIENT) -> Comparison:
     """Run `scenario` under each barrier (default: its `compare.barriers`).
 

@@ -16,7 +16,7 @@ from reference import ROOT, SCENARIOS
 from blf_pin import ConstraintBreach, ScenarioError, SimulationError, load_scenario
 from blf_pin.barrier import BARRIERS, ImprovedLog, Log
 from blf_pin.cli import main
-from blf_pin.compare import compare, csv_text, markdown, settling_time, summarize
+from blf_pin.compare import csv_text, markdown, run_comparison, settling_time, summarize
 
 URDF = str(ROOT / "urdf" / "two_link.urdf")
 
@@ -74,7 +74,7 @@ def test_log_barrier_vanishes_as_one_over_k_squared(k):
 @pytest.fixture(scope="module")
 def case3():
     s = load_scenario(SCENARIOS / "paper_case3_compare.yaml")
-    return s, compare(s, workers=2)
+    return s, run_comparison(s, workers=2)
 
 
 def test_case3_compare_scenario_is_the_papers(case3):
@@ -126,7 +126,7 @@ def test_case3_both_controllers_track_alike(case3):
 def barrier_point(tmp_path_factory):
     # 4 s covers the quadratic law's first breach (2.3 s) and the bound's narrowest (t = pi).
     path = _variant(tmp_path_factory.mktemp("bq"), "barrier_vs_quadratic.yaml", duration=4.0)
-    return compare(load_scenario(path), workers=2)
+    return run_comparison(load_scenario(path), workers=2)
 
 
 def test_quadratic_breaches_where_the_barriers_hold(barrier_point):
