@@ -85,7 +85,7 @@ class Row:
     t_within_5pct_kq0: float | None  # [s]
     t_within_5pct_e1_0: float | None  # [s]
     min_margin: float | None  # min_t (k_q - |e1|) [rad]; < 0 after a breach
-    breach_t: float | None  # [s], first breach
+    breach_t: float | None  # [s], the run's first breach (on any joint: the same on every row of a run)
     breach_joint: str | None
     breach_by: float | None  # |e1| - k_q at the first breach [rad]
     stopped_at: float | None  # [s], the last logged time when the run stopped early
@@ -293,8 +293,8 @@ _COLUMNS = (  # (header, Row attribute, format)
 
 
 def _cell(row: Row, attr: str | None, fmt: str) -> str:
-    if attr is None:  # the breach: when, which joint, by how much
-        if row.breach_t is None:
+    if attr is None:  # the breach: when, which joint, by how much (on that joint's row and `all`)
+        if row.breach_t is None or row.joint not in ("all", row.breach_joint):
             return "none" if row.failure is None else "failed"
         return f"t={row.breach_t:.3f} s {row.breach_joint} by {row.breach_by:.2g} rad"
     value = getattr(row, attr)
@@ -318,8 +318,8 @@ def notes(c: Comparison) -> list[str]:
     out = [
         f"Same scenario ({c.scenario}), gains, observer and disturbance for every barrier; one row per "
         "barrier aggregates the joints (max of maxima, times and margins; rms over joints; sum of efforts).",
-        "t in 5% k_q(0): first t after which |e1| <= 0.05 k_q(0) for good (0 when k_q is huge, e.g. 1e8); "
-        "t in 5% |e1(0)|: the same against 5% of the initial error; 'never' if not reached by the end.",
+        "t in 5% k_q(0): first t after which |e1| <= 0.05 k_q(0) and until the end of the run (0 when "
+        "k_q is huge, e.g. 1e8); t in 5% |e1(0)|: the same against 5% of the initial error; 'never': not by the end.",
         "min margin = min over t of k_q - |e1| (negative: the bound was exceeded by that much).",
     ]
     for b, r in zip(c.barriers, c.results, strict=True):

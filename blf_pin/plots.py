@@ -127,10 +127,10 @@ def _overlay(results: dict[str, SimResult], path: Path, attr: str, title: str, u
                 ax.plot(r.t, kq, color="k", lw=0.9, label="± k_q")
                 ax.plot(r.t, -kq, color="k", lw=0.9)
             else:
-                ax.text(0.01, 0.04, f"k_q = {kq[0]:.3g}: the bound is off the scale", transform=ax.transAxes,
-                        fontsize=7)
+                ax.text(0.99, 0.04, f"k_q = {kq[0]:.3g}: the bound is off the scale", transform=ax.transAxes,
+                        fontsize=7, ha="right")
         ax.set_ylabel(f"{next(iter(results.values())).joint_names[j]} [{unit}]")
-        ax.legend(loc="upper right", fontsize=7, ncol=len(results) + 1)
+    axes[0].legend(loc="upper right", fontsize=7, ncol=len(results) + 1)  # the same on every joint
     if own:
         _save(fig, path)
 
@@ -155,7 +155,8 @@ def plot_comparison(results: dict[str, SimResult], out: Path, *, title: str = ""
         _overlay(results, out, attr, what, unit, bound=bound, axes=grid[:, col])
         grid[0, col].set_title(what, fontsize=9)
         grid[-1, col].set_xlabel("t [s]")
-    fig.tight_layout()
+    height = fig.get_size_inches()[1]
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.2 / height))  # room for the suptitle
     tmp = out / ".comparison.tmp.png"
     fig.savefig(tmp, dpi=_DPI)
     plt.close(fig)
