@@ -132,3 +132,20 @@ def test_improved_log_with_infinite_k_is_quadratic():
     np.testing.assert_array_equal(a.value(e, inf), q.value(e, inf))
     for x, y in zip(a.terms(e, inf), q.terms(e, inf)):
         np.testing.assert_array_equal(x, y)
+
+
+def test_tan_barrier_B_and_its_derivative_match_high_precision():
+    # Both sides of the series switch at |u| = 0.3: B = sin(pi u^2)/(pi u) - u ~ -pi^2 u^5 / 6
+    # cancels like h(u); 1e-13 relative (measured worst 9e-15, just above the switch).
+    from blf_pin.barrier import Tan
+
+    def g(u):
+        u = mp.mpf(u)
+        return mp.sin(mp.pi * u * u) / (mp.pi * u) - u
+
+    def dg(u):
+        y = mp.pi * mp.mpf(u) ** 2
+        return 2 * mp.cos(y) - mp.sin(y) / y - 1
+
+    np.testing.assert_allclose(Tan().g(U), [float(g(u)) for u in U], rtol=1e-13, atol=0)
+    np.testing.assert_allclose(Tan().dg(U), [float(dg(u)) for u in U], rtol=1e-13, atol=0)

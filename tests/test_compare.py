@@ -121,6 +121,18 @@ def test_case3_both_controllers_track_alike(case3):
         assert r.t_within_5pct_kq0 == 0.0 and 0.2 < r.t_within_5pct_e1_0 < 0.6
 
 
+def test_improved_log_with_infinite_bound_runs_the_quadratic_law(tmp_path):
+    # With k_q = inf, u = 0 exactly: phi = e1 / (1 - 0) = e1 and B = h(0) = 0, so the two
+    # closed loops are the same computation, step for step, to the last bit.
+    path = _variant(tmp_path, "paper_case3_compare.yaml", name="unbounded", duration=0.3,
+                    constraint={"k_c": float("inf")})
+    c = run_comparison(load_scenario(path), ["improved_log", "quadratic"], workers=1)
+    a, b = c.result("improved_log"), c.result("quadratic")
+    assert np.all(np.isinf(a.kq)) and a.completed and b.completed
+    for signal in ("q", "dq", "e2", "tau", "fhat"):
+        np.testing.assert_array_equal(getattr(a, signal), getattr(b, signal))
+
+
 # ---------------------------------------------------------------- what a barrier is for
 @pytest.fixture(scope="module")
 def barrier_point(tmp_path_factory):
