@@ -37,13 +37,16 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .barrier import BARRIERS
 from .exceptions import ConstraintBreach, ScenarioError
 from .result import SimResult
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 SETTLE_FRACTION = 0.05  # "within 5%" of the settling times
 TRANSIENT = 5.0  # [s], start of the "after the transient" window of rms e1
@@ -191,7 +194,7 @@ def _run_task(task: _Task) -> SimResult:
     return _run_loaded(load_scenario(task.path), task)
 
 
-def _run_loaded(scenario: Any, task: _Task) -> SimResult:
+def _run_loaded(scenario: Scenario, task: _Task) -> SimResult:
     from .simulate import run
 
     result = run(scenario, barrier=task.barrier, stop_on_breach=True)
@@ -200,7 +203,7 @@ def _run_loaded(scenario: Any, task: _Task) -> SimResult:
     return result
 
 
-def write_barrier_run(scenario: Any, result: SimResult, barrier: str, out: Path, *, plots: bool,
+def write_barrier_run(scenario: Scenario, result: SimResult, barrier: str, out: Path, *, plots: bool,
                       transient: float = TRANSIENT) -> list[Path]:
     """One run's own files (DESIGN.md section 4) in `out`; scenario.yaml names its barrier."""
     from .output import write_run
@@ -248,8 +251,8 @@ class Comparison:
                      if r.failure is not None and not isinstance(r.failure, ConstraintBreach))
 
 
-def run_comparison(scenario: Any, barriers: Sequence[str] | None = None, *, out: Path | None = None,
-            plots: bool = True, workers: int | None = None, transient: float = TRANSIENT) -> Comparison:
+def run_comparison(scenario: Scenario, barriers: Sequence[str] | None = None, *, out: Path | None = None,
+                   plots: bool = True, workers: int | None = None, transient: float = TRANSIENT) -> Comparison:
     """Run `scenario` under each barrier (default: its `compare.barriers`).
 
     With a scenario loaded from a file and more than one worker, each barrier runs in its own
