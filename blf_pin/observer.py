@@ -99,4 +99,7 @@ class MomentumObserver:
         self._integral = self._integral + dt * (tau + self._rate)
 
 
-OBSERVERS = {"nonlinear": NonlinearObserver, "momentum": MomentumObserver}
+OBSERVERS: dict[str, type[NonlinearObserver] | type[MomentumObserver]] = {
+    "nonlinear": NonlinearObserver,
+    "momentum": MomentumObserver,
+}
