@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from blf_pin import load_scenario, run
-from blf_pin.viewer import LiveViewer, Recorder
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from blf_pin import load_scenario, run  # noqa: E402
+from blf_pin.viewer import LiveViewer, Recorder  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 
