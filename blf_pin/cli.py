@@ -17,9 +17,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
-from .exceptions import BlfError, ModelError, ScenarioError, SimulationError
+from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError
 
-EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 class _Parser(argparse.ArgumentParser):
@@ -172,6 +172,9 @@ def _cmd_run(args) -> int:
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
         viewer.wait()
+    if isinstance(result.failure, Interrupted):
+        print(f"blf-pin: {result.failure}", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if result.failure is not None:
         print(f"blf-pin: run failed: {result.failure}", file=sys.stderr)
         return EXIT_RUN_FAILED
@@ -213,7 +216,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("blf-pin: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
         sys.stderr.close()
         return EXIT_OK

@@ -61,3 +61,7 @@ class ConstraintBreach(SimulationError):
             t=t,
             step=step,
         )
+
+
+class Interrupted(SimulationError):
+    """The user stopped the run (Ctrl-C); the result holds every step up to then."""

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .controller import BLFController
-from .exceptions import ConstraintBreach, SimulationError
+from .exceptions import ConstraintBreach, Interrupted, SimulationError
 from .observer import Observer
 from .result import SimResult
 from .signals import Bound, Disturbance, Sinusoid
@@ -62,7 +62,8 @@ def simulate(
 ) -> SimResult:
     """Run the closed loop for `duration` [s] at step `dt` [s]; returns every logged step.
 
-    A breach or a non-finite value ends the run early: the result's `failure` says why.
+    A breach, a non-finite value or Ctrl-C ends the run early: the result's `failure` says why
+    (`ConstraintBreach`, `SimulationError`, `Interrupted`) and it holds every step up to then.
     `stop_on_breach=False` records the first breach and carries on (for barriers that do not
     enforce the bound, such as the quadratic law); non-finite values always stop the run.
     """
@@ -181,6 +182,9 @@ def simulate(
                 y = y + weights @ K
     except SimulationError as failure:
         res.failure = failure
+    except KeyboardInterrupt:
+        t_stop = max(last, 0) * dt
+        res.failure = Interrupted(f"interrupted at t = {t_stop:.6g} s (step {last})", t=t_stop, step=last)
     finally:
         res.wall_time_s = time.perf_counter() - wall0
         res.truncate(last + 1)

@@ -177,3 +177,24 @@ def test_every_exported_name_resolves():
 
     for name in blf_pin.__all__:
         assert getattr(blf_pin, name) is not None, name
+
+
+def test_ctrl_c_keeps_what_was_computed(tmp_path):
+    # A real SIGINT to a real run: the files hold every step up to the interrupt; exit 130.
+    import signal
+    import time
+
+    data = _case2(duration=400.0)  # 400,001 steps: ~20 s, long enough to be interrupted
+    path = _write(tmp_path, data)
+    out = tmp_path / "stopped"
+    proc = subprocess.Popen([sys.executable, "-m", "blf_pin", "run", str(path), "--out", str(out), "--no-plots"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(5.0)  # imports and validation take ~2 s, then the loop runs
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "interrupted at t =" in err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["completed"] is False and 0 < m["steps"] < 400_001
+    rows = (out / "trajectory.csv").read_text().count("\n") - 1
+    assert rows == m["steps"]
