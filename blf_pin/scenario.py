@@ -358,8 +358,9 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     else:
         K2 = _vector(ctx, "controller.K2", K2_in, positive=True)
     if np.any(K2 <= 0.5):
-        warnings.append(f"{file}: controller.K2 = {K2.tolist()}: eq. 37 needs K2 > 1/2 per joint; "
-                        "stability is not guaranteed")
+        low = ", ".join(f"{ctx.names[i]} = {K2[i]:.3g}" for i in np.flatnonzero(K2 <= 0.5))
+        warnings.append(f"{file}: controller.K2: eq. 37 needs K2 > 1/2 per joint for its stability proof; "
+                        f"{low}")
     obs = top.get("observer")
     kf = None
     observer_type = "nonlinear"

@@ -45,21 +45,14 @@ def test_package_dirs_resolve_meshes():
 
 
 def _generic(robot: dict, duration: float = 2.0) -> dict:
-    """The panda scenario's recipe for any arm: bounds from the URDF, inertia-scaled K2."""
-    return {
-        "name": "generic",
-        "robot": robot,
-        "duration": duration,
-        "dt": 0.001,
-        "constraint": {"from_urdf": True, "margin": 0.1, "X1": 0.15},
-        "reference": {"amplitude": 0.15, "frequency": 0.8},
-        "controller": {"k1": 3.0, "K2": {"scale_by_inertia": 150.0}},
-        "observer": {"kf": 20.0},
-        "disturbance": {"M0": {"amplitude": 0.2, "frequency": 1.0}},
-    }
+    """scenarios/any_arm.yaml with another robot: what a user does to try their arm."""
+    data = yaml.safe_load((SCENARIOS / "any_arm.yaml").read_text())
+    data["robot"] = robot
+    data["duration"] = duration
+    return data
 
 
-@pytest.mark.parametrize("example", ["z1", "xarm7", "so101"])
+@pytest.mark.parametrize("example", ["z1", "xarm7", "so101", "ur10"])
 def test_other_example_robots_run_from_one_recipe(example):
     s = scenario_from_dict(_generic({"example": example}), file=f"<{example}>")
     # K2 = w / diag(M0^-1): every diagonal entry of dt M0^-1 K2 is dt w = 0.15
