@@ -29,7 +29,7 @@ from .signals import Bound, Disturbance, Sinusoid
 
 FORMAT_VERSION = 1
 
-_TOP = {"version", "name", "description", "robot", "duration", "dt", "initial", "reference",
+_TOP = {"version", "name", "description", "robot", "joints", "duration", "dt", "initial", "reference",
         "constraint", "controller", "observer", "disturbance", "compare"}
 _ROBOT = {"urdf", "example", "package_dirs", "locked_joints", "gravity"}
 _SIGNAL = {"offset", "amplitude", "frequency", "phase"}
@@ -77,7 +77,7 @@ class Scenario:
     bound: Bound
     barrier: str
     k1: np.ndarray  # [1/s]
-    K2: np.ndarray  # [1/s] (diagonal, acts on M0-scaled velocity error)
+    K2: np.ndarray  # [N m s/rad], diagonal: the torque -K2 e2
     kf: np.ndarray | None  # observer gain [1/s]; None = no observer
     observer_type: str
     disturbance: Disturbance
@@ -115,7 +115,7 @@ class _Ctx:
 
 
 def _show(value: Any) -> str:
-    text = repr(value) if not isinstance(value, str) else repr(value)
+    text = repr(value)
     return text if len(text) <= 80 else text[:77] + "..."
 
 
@@ -186,9 +186,9 @@ def _sinusoid(ctx: _Ctx, key: str, value: Any, *, offset_default: np.ndarray | f
               finite_offset: bool = True, positive_offset: bool = False) -> Sinusoid:
     """A signal: a number/list/map (a constant) or {offset, amplitude, frequency, phase}."""
     n = len(ctx.names)
-    if not isinstance(value, Mapping) or set(value) - _SIGNAL == set(value) and value and \
-            all(k in ctx.names for k in value):
-        # a constant, possibly per joint by name
+    by_joint = isinstance(value, Mapping) and bool(value) and all(k in ctx.names for k in value)
+    if not isinstance(value, Mapping) or by_joint:
+        # a constant: a number, a list, or a map joint name -> number
         off = _vector(ctx, key, value, finite=finite_offset, positive=positive_offset)
         return Sinusoid.constant(off, n)
     d = _mapping(ctx, key, value, _SIGNAL)
@@ -253,9 +253,16 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     if not isinstance(name, str) or not name or any(c in name for c in "/\\") or name.startswith("."):
         raise ctx.error("name", f"expected a plain name (letters, digits, '_' or '-'), got {_show(name)}")
 
+    description = top.get("description", "")
+    if not isinstance(description, str):
+        raise ctx.error("description", f"expected text, got {_show(description)}")
     robot, robot_resolved = _robot(ctx, top["robot"], Path(base_dir))
     ctx.names = robot.joint_names
     n = robot.n
+    if "joints" in top and top["joints"] != list(robot.joint_names):
+        # a resolved scenario lists the joints it was made for: the model must still have them
+        raise ctx.error("joints", f"the scenario was made for joints {_show(top['joints'])}, the robot has "
+                                  f"{list(robot.joint_names)}")
     warnings: list[str] = list(robot.warnings)
 
     duration = _number(ctx, "duration", top.get("duration", 20.0), positive=True)
@@ -403,7 +410,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     resolved = {
         "version": FORMAT_VERSION,
         "name": name,
-        "description": top.get("description", ""),
+        "description": description,
         "robot": robot_resolved,
         "joints": list(robot.joint_names),
         "duration": duration,
@@ -478,7 +485,6 @@ def _robot(ctx: _Ctx, value: Any, base_dir: Path) -> tuple[RobotModel, dict[str,
     except ModelError as error:
         raise ctx.error(key if "locked" not in str(error) else "robot.locked_joints", str(error)) from None
     resolved = dict(source)
-    resolved["source_file"] = robot.source
     if dirs:
         resolved["package_dirs"] = dirs
     if locked is not None:

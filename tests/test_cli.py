@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 from reference import ROOT, SCENARIOS
@@ -198,3 +199,27 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path):
     assert m["completed"] is False and 0 < m["steps"] < 400_001
     rows = (out / "trajectory.csv").read_text().count("\n") - 1
     assert rows == m["steps"]
+
+
+@pytest.mark.parametrize("name", ["paper_case2", "panda_tracking", "example_unconstrained"])
+def test_the_resolved_scenario_reruns_to_the_same_result(tmp_path, name):
+    from blf_pin import load_scenario, run
+    from blf_pin.scenario import dump_resolved
+
+    s = load_scenario(SCENARIOS / f"{name}.yaml")
+    again = tmp_path / "resolved.yaml"
+    again.write_text(dump_resolved(s))
+    s2 = load_scenario(again)
+    assert s2.resolved == s.resolved
+    short = {"duration": 0.5}
+    from blf_pin.scenario import read_yaml, scenario_from_dict
+
+    r1 = run(scenario_from_dict({**read_yaml(SCENARIOS / f"{name}.yaml"), **short}, base_dir=SCENARIOS))
+    r2 = run(scenario_from_dict({**read_yaml(again), **short}, base_dir=tmp_path))
+    np.testing.assert_array_equal(r1.q, r2.q)
+
+
+def test_a_resolved_scenario_checks_its_joints(tmp_path, capsys):
+    data = _case2(joints=["shoulder", "elbow"])
+    code, _, err = _run(["check", _write(tmp_path, data)], capsys)
+    assert code == 2 and "joints" in err and "joint1" in err
