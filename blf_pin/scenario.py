@@ -288,21 +288,24 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
             raise ctx.error("constraint.from_urdf", f"joints {unlimited} have no finite URDF limits")
         margin = _vector(ctx, "constraint.margin", cons.get("margin", 0.0), default=0.0)
         center_default = 0.5 * (lower + upper)
-        kc_value = 0.5 * (upper - lower) - margin
-        bad = np.flatnonzero(kc_value <= 0)
-        if bad.size:
-            i = int(bad[0])
-            half_range = 0.5 * (upper[i] - lower[i])
-            raise ctx.error("constraint.margin", f"margin {margin[i]} leaves no range for joint "
-                                                 f"{robot.joint_names[i]} (half range {half_range:.6g})")
-        k_c = Sinusoid.constant(kc_value, n)
     else:
         if "margin" in cons:
             raise ctx.error("constraint.margin", "margin goes with from_urdf: true")
         center_default = np.zeros(n)
-        k_c = _sinusoid(ctx, "constraint.k_c", cons.get("k_c", math.inf), finite_offset=False, positive_offset=True)
     center = _vector(ctx, "constraint.center", cons["center"], defaults=center_default) \
         if "center" in cons else center_default
+    if from_urdf:
+        # |q - c| < k_c inside the URDF range: k_c = distance from c to the nearer limit - margin
+        # (= (upper - lower)/2 - margin about the default centre)
+        kc_value = np.minimum(center - lower, upper - center) - margin
+        bad = np.flatnonzero(kc_value <= 0)
+        if bad.size:
+            i = int(bad[0])
+            raise ctx.error("constraint.margin", f"margin {margin[i]} leaves no range for joint {robot.joint_names[i]} "
+                                                 f"about c = {center[i]:.6g} (limits [{lower[i]:.6g}, {upper[i]:.6g}])")
+        k_c = Sinusoid.constant(kc_value, n)
+    else:
+        k_c = _sinusoid(ctx, "constraint.k_c", cons.get("k_c", math.inf), finite_offset=False, positive_offset=True)
 
     ref = _sinusoid(ctx, "reference", top["reference"], offset_default=center)
     t = np.arange(steps + 1) * dt

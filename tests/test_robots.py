@@ -176,3 +176,17 @@ def test_missing_mesh_is_a_warning_not_an_error(tmp_path, capsys):
     assert "3 mesh file(s) not found" in err and "package://planar3_description/meshes/link1.stl" in err
     s = load_scenario(path)
     assert s.robot.visual_model is None
+
+
+def test_bounds_from_urdf_limits_about_a_hand_set_centre():
+    # planar3's limits are [-2.5, 2.5]: about c = 0, k_c = 2.5 - margin; about c = 1.0 the
+    # nearer limit is 1.5 away, so k_c = 1.5 - margin and c + k_c stays inside the range.
+    data = yaml.safe_load((SCENARIOS / "planar3_meshes.yaml").read_text())
+    s = scenario_from_dict(data, base_dir=SCENARIOS)
+    np.testing.assert_allclose(s.bound.k_c.offset, 2.5 - 0.5)
+    data["constraint"]["center"] = [1.0, 0.0, -1.0]
+    data["constraint"]["X1"] = [0.6, 1.0, 0.6]
+    data["initial"] = {}
+    s = scenario_from_dict(data, base_dir=SCENARIOS)
+    np.testing.assert_allclose(s.bound.k_c.offset, [1.0, 2.0, 1.0])
+    assert np.all(s.bound.center + s.bound.k_c.offset <= 2.5) and np.all(s.bound.center - s.bound.k_c.offset >= -2.5)
