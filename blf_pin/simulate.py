@@ -89,7 +89,7 @@ def simulate(
     res.center = np.array(bound.center, dtype=float)
     res.X1 = np.array(bound.X1, dtype=float)
     res.effort = np.array([j.effort for j in model.joints], dtype=float)
-    log_q, log_dq, log_e1, log_e2 = res.q, res.dq, res.e1, res.e2
+    log_q, log_dq, log_e2 = res.q, res.dq, res.e2
     log_tau, log_f, log_fhat = res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains
 
@@ -116,9 +116,8 @@ def simulate(
             u = u + d_half[j]
         return u
 
-    def derivative(j: int, ys: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
-        """out = d/dt (q, q') at ys = (q, q') and time t_j, for the plant input u."""
-        qs, vs = ys[:n], ys[n:]
+    def derivative(j: int, qs: np.ndarray, vs: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
+        """out = d/dt (q, q') at (qs, vs) and time t_j, for the plant input u."""
         out[:n] = vs
         if a_half is not None:
             np.add(forward(qs, vs, u), a_half[j], out=out[n:])
@@ -146,7 +145,6 @@ def simulate(
 
                 log_q[k] = q
                 log_dq[k] = dq
-                log_e1[k] = v.e1
                 log_e2[k] = v.e2
                 log_tau[k] = tau
                 log_f[k] = f
@@ -175,10 +173,11 @@ def simulate(
                 if observer is not None:
                     observer.advance(tau, dt)
                 # RK4 over [t_k, t_k + dt] with tau held; stage 1 reuses C0 at (q_k, q'_k)
-                derivative(j0, y, u0, K[0])
+                derivative(j0, q, dq, u0, K[0])
                 for h_step, dj, prev in later_stages:
                     ys = y + h_step * K[prev]
-                    derivative(j0 + dj, ys, plant_input(j0 + dj, ys[:n], ys[n:], tau), K[prev + 1])
+                    qs, vs = ys[:n], ys[n:]
+                    derivative(j0 + dj, qs, vs, plant_input(j0 + dj, qs, vs, tau), K[prev + 1])
                 y = y + weights @ K
     except SimulationError as failure:
         res.failure = failure
@@ -188,6 +187,7 @@ def simulate(
     finally:
         res.wall_time_s = time.perf_counter() - wall0
         res.truncate(last + 1)
+        np.subtract(res.q, res.qd, out=res.e1)  # e1 = q - x_d, the same operation as in the loop
         for cb_ in callbacks:
             close = getattr(cb_, "close", None)
             if close is not None:
