@@ -270,6 +270,9 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     if dt > duration:
         raise ctx.error("dt", f"must not exceed duration = {duration}, got {_show(dt)}")
     steps = round(duration / dt)
+    if abs(steps * dt - duration) > 1e-9 * duration:
+        raise ctx.error("dt", f"duration = {duration:g} s is not a whole number of steps of {dt:g} s "
+                              f"(duration / dt = {duration / dt:.6g})")
     if steps > 50_000_000:
         raise ctx.error("dt", f"duration / dt = {steps} steps is more than 5e7")
 

@@ -102,6 +102,7 @@ BAD = {
     "negative_duration": (_case2(duration=-1.0), "duration"),
     "nan_dt": (_case2(dt=float("nan")), "dt"),
     "inf_duration": (_case2(duration=float("inf")), "duration"),
+    "dt_not_dividing_duration": (_case2(dt=0.003), "not a whole number of steps"),
     "kq_nonpositive": (_case2(**{"constraint.k_c": 0.12}), "constraint.k_c"),
     "xd_beyond_X1": (_case2(**{"constraint.X1": [0.1, 0.14]}), "constraint.X1"),
     "e1_at_start_outside": (_case2(**{"initial.q": [-0.08, -0.2]}), "initial.q"),
