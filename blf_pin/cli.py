@@ -153,6 +153,8 @@ def _cmd_run(args) -> int:
                                 keep_open=args.keep_open, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
+    print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
+          f"{s.n} joints", flush=True)
     result = run(s, callbacks=callbacks)
     if recorder is not None:
         print(f"replay: {recorder.save(args.record)} ({recorder.frames} frames)")

@@ -191,7 +191,8 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path):
     out = tmp_path / "stopped"
     proc = subprocess.Popen([sys.executable, "-m", "blf_pin", "run", str(path), "--out", str(out), "--no-plots"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(5.0)  # imports and validation take ~2 s, then the loop runs
+    assert "simulating" in proc.stdout.readline()  # printed just before the loop starts
+    time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
