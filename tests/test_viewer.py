@@ -232,18 +232,21 @@ def test_realtime_paces_simulated_time_against_the_wall_clock(robot):
     assert 0.45 <= wall < 2.0  # 1 s at 2x real time: 0.5 s of wall time (the last frame at 0.9667 s)
 
 
-def test_skipped_steps_cost_next_to_nothing(robot):
+def test_steps_between_frames_send_nothing(robot):
+    # What keeps streaming cheap: a step before the next frame time sends no message (its
+    # cost, ~0.1 us, is measured by benchmarks/bench_viewer.py, not asserted here).
     viewer = LiveViewer(robot)
     q = np.zeros(2)
     try:
         feed(viewer, q, steps=1)
-        t0 = time.perf_counter()
+        frames, skipped = viewer.frames, viewer.skipped
         for k in range(20000):
             viewer(k, 1e-6, q, q, q, q)  # before the next frame time
-        per_call = (time.perf_counter() - t0) / 20000
+        assert (viewer.frames, viewer.skipped) == (frames, skipped)
+        viewer(20000, 1.0, q, q, q, q)  # a frame is due: sent, or skipped by the wall-clock cap
+        assert viewer.frames + viewer.skipped == frames + skipped + 1
     finally:
         viewer.close()
-    assert per_call < 2e-6  # against ~100 us per control step
 
 
 # ----------------------------------------------------------------------------- command line
