@@ -131,6 +131,15 @@ def _mapping(ctx: _Ctx, key: str, value: Any, allowed: set[str]) -> dict[str, An
     return dict(value)
 
 
+def _choice(ctx: _Ctx, key: str, value: Any, known: Mapping[str, Any], what: str) -> str:
+    """One of the names in `known`, with the closest one suggested."""
+    if not isinstance(value, str) or value not in known:
+        close = difflib.get_close_matches(str(value), list(known), n=1, cutoff=0.4) if isinstance(value, str) else []
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise ctx.error(key, f"unknown {what} {_show(value)}; {hint}known: {', '.join(known)}")
+    return value
+
+
 def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
 
@@ -356,11 +365,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     for key in ("k1", "K2"):
         if key not in c:
             raise ctx.error(f"controller.{key}", "missing (required)")
-    barrier = c.get("barrier", "improved_log")
-    if barrier not in BARRIERS:
-        close = difflib.get_close_matches(str(barrier), list(BARRIERS), n=1, cutoff=0.4)
-        hint = f"did you mean '{close[0]}'? " if close else ""
-        raise ctx.error("controller.barrier", f"unknown barrier {_show(barrier)}; {hint}known: {', '.join(BARRIERS)}")
+    barrier = _choice(ctx, "controller.barrier", c.get("barrier", "improved_log"), BARRIERS, "barrier")
     k1 = _vector(ctx, "controller.k1", c["k1"], positive=True)
     K2_in = c["K2"]
     if isinstance(K2_in, Mapping) and list(K2_in) == ["scale_by_inertia"]:
@@ -379,9 +384,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     observer_type = "nonlinear"
     if obs is not None:
         o = _mapping(ctx, "observer", obs, _OBSERVER)
-        observer_type = o.get("type", "nonlinear")
-        if observer_type not in OBSERVERS:
-            raise ctx.error("observer.type", f"unknown observer {_show(observer_type)}; known: {', '.join(OBSERVERS)}")
+        observer_type = _choice(ctx, "observer.type", o.get("type", "nonlinear"), OBSERVERS, "observer")
         if "kf" not in o:
             raise ctx.error("observer.kf", "missing (required when observer is given; omit observer for none)")
         kf = _vector(ctx, "observer.kf", o["kf"], positive=True)
@@ -410,8 +413,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     if not isinstance(barriers, list) or not barriers:
         raise ctx.error("compare.barriers", f"expected a non-empty list of barrier names, got {_show(barriers)}")
     for i, b in enumerate(barriers):
-        if b not in BARRIERS:
-            raise ctx.error(f"compare.barriers[{i}]", f"unknown barrier {_show(b)}; known: {', '.join(BARRIERS)}")
+        _choice(ctx, f"compare.barriers[{i}]", b, BARRIERS, "barrier")
 
     resolved = {
         "version": FORMAT_VERSION,
