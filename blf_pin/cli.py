@@ -153,6 +153,12 @@ def _cmd_run(args) -> int:
                                 keep_open=args.keep_open, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
+    for option, folder in (("--out", out), ("--record", None if args.record is None else args.record.parent)):
+        if folder is not None:
+            try:  # before the run, so that an unwritable place costs no simulation
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise ScenarioError(f"{option} {folder}: cannot create the folder: {error.strerror}") from None
     print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
           f"{s.n} joints", flush=True)
     result = run(s, callbacks=callbacks)
@@ -222,6 +228,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
         sys.stderr.close()
         return EXIT_OK
+    except OSError as error:  # e.g. the disk filled up while writing the files
+        print(f"blf-pin: error: cannot write {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
+        return EXIT_RUN_FAILED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -45,6 +45,8 @@ _ASSUMPTION4_TOL = 1e-12
 # Sampled-data check (issue 4): the ZOH velocity loop diverges at dt K2 / lambda_min(M0) = 2.
 SAMPLED_DATA_LIMIT = 2.0
 SAMPLED_DATA_SAFE_FRACTION = 0.75
+# Memory a run may take for its log and its sampled signals [bytes].
+MAX_RUN_BYTES = 6e9
 
 
 class _SafeLoader(yaml.SafeLoader):
@@ -282,8 +284,11 @@ def scenario_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", f
     if abs(steps * dt - duration) > 1e-9 * duration:
         raise ctx.error("dt", f"duration = {duration:g} s is not a whole number of steps of {dt:g} s "
                               f"(duration / dt = {duration / dt:.6g})")
-    if steps > 50_000_000:
-        raise ctx.error("dt", f"duration / dt = {steps} steps is more than 5e7")
+    # the run keeps every step (9 signals per joint) and samples its signals ahead
+    memory = (steps + 1) * n * 8 * (9 + 6 + 6) + (steps + 1) * 8
+    if memory > MAX_RUN_BYTES:
+        raise ctx.error("duration", f"{steps + 1} steps of {n} joints would need {memory / 1e9:.3g} GB of memory "
+                                    f"(at most {MAX_RUN_BYTES / 1e9:g}): shorten the run or raise dt")
 
     # ---- constraint first: the centre is the reference offset's default
     cons = _mapping(ctx, "constraint", top.get("constraint", {"k_c": math.inf}), _CONSTRAINT)

@@ -34,6 +34,8 @@ if TYPE_CHECKING:
     from .model import RobotModel
     from .scenario import Scenario
 
+_CHUNK = 1 << 16  # steps of signal rows listed at a time
+
 StepCallback = Callable[[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 
@@ -73,15 +75,14 @@ def simulate(
     t_grid = np.arange(steps + 1) * dt
     t_half = np.arange(2 * steps + 1) * (0.5 * dt)  # RK4 stages at t_k, t_k + dt/2, t_k + dt
 
-    # Signals depend on time only: sample them once, as lists of rows (cheap to index).
+    # Signals depend on time only: sample them once; the loop indexes lists of their rows
+    # (cheaper than indexing the arrays), built a chunk of steps at a time to bound memory.
     ref = reference.sample(t_grid)
     kq_all, dkq_all, ddkq_all = bound.sample_kq(t_grid)
-    xd, dxd, ddxd = list(ref.value), list(ref.d1), list(ref.d2)
-    kq, dkq, ddkq = list(kq_all), list(dkq_all), list(ddkq_all)
+    grid = (ref.value, ref.d1, ref.d2, kq_all, dkq_all, ddkq_all)
     dist = plant.disturbance
-    a_half = list(dist.M0.sample(t_half).value) if dist.M0 is not None else None
-    b_half = list(dist.C0.sample(t_half).value) if dist.C0 is not None else None
-    d_half = list(dist.torque.sample(t_half).value) if dist.torque is not None else None
+    halves = tuple(None if sig is None else sig.sample(t_half).value for sig in (dist.M0, dist.C0, dist.torque))
+    base = -_CHUNK  # the first step of the listed chunk; the loop lists the first one at k = 0
 
     res = SimResult.allocate(name, model.joint_names, t_grid, dt)
     res.qd[:] = ref.value
@@ -103,7 +104,7 @@ def simulate(
     coriolis = model.coriolis_matrix
     virtual = controller.virtual
     torque = controller.torque_from_terms
-    need_C = b_half is not None or getattr(observer, "needs_coriolis", False)
+    need_C = dist.C0 is not None or getattr(observer, "needs_coriolis", False)
     if observer is not None:
         observer.reset(terms_at(y[:n], y[n:], need_C), y[n:])
 
@@ -130,14 +131,20 @@ def simulate(
     try:
         with np.errstate(all="ignore"):  # non-finite values are detected and reported below
             for k in range(steps + 1):
+                if k - base >= _CHUNK:  # the next chunk of signal rows: steps k.., half steps 2k..
+                    base = k
+                    xd, dxd, ddxd, kq, dkq, ddkq = (list(a[base:base + _CHUNK]) for a in grid)
+                    a_half, b_half, d_half = (None if a is None else list(a[2 * base:2 * base + 2 * _CHUNK + 1])
+                                              for a in halves)
+                i = k - base
                 q, dq = y[:n], y[n:]
                 terms = terms_at(q, dq, need_C)
-                v = virtual(q, dq, xd[k], dxd[k], ddxd[k], kq[k], dkq[k], ddkq[k])
+                v = virtual(q, dq, xd[i], dxd[i], ddxd[i], kq[i], dkq[i], ddkq[i])
                 f_hat = observer.estimate(terms, dq) if observer is not None else zeros
                 tau = torque(terms.M, terms.nle, v, f_hat)
 
                 # the plant's input over the first RK4 stage, and the disturbance acting at t_k
-                j0 = 2 * k
+                j0 = 2 * i  # the half-step row of t_k in this chunk
                 u0 = plant_input(j0, q, dq, tau, terms.C)
                 f = u0 - tau if u0 is not tau else zeros
                 if a_half is not None:
@@ -151,14 +158,14 @@ def simulate(
                 log_fhat[k] = f_hat
                 last = k
                 for cb_ in callbacks:
-                    cb_(k, k * dt, q, xd[k], v.e1, kq[k])
+                    cb_(k, k * dt, q, xd[i], v.e1, kq[i])
 
                 if not v.u2max < 1.0:  # a breach, or a non-finite state
-                    ratio = np.abs(v.e1) / kq[k]
+                    ratio = np.abs(v.e1) / kq[i]
                     if np.isfinite(ratio).all():
                         jb = int(np.argmax(ratio))
                         breach = ConstraintBreach(t=k * dt, step=k, joint=res.joint_names[jb],
-                                                  e1=float(v.e1[jb]), k_q=float(kq[k][jb]))
+                                                  e1=float(v.e1[jb]), k_q=float(kq[i][jb]))
                         if enforce:
                             raise breach
                         if res.first_breach is None:

@@ -103,6 +103,7 @@ BAD = {
     "nan_dt": (_case2(dt=float("nan")), "dt"),
     "inf_duration": (_case2(duration=float("inf")), "duration"),
     "dt_not_dividing_duration": (_case2(dt=0.003), "not a whole number of steps"),
+    "run_too_long_for_memory": (_case2(duration=1e6), "GB of memory"),
     "kq_nonpositive": (_case2(**{"constraint.k_c": 0.12}), "constraint.k_c"),
     "xd_beyond_X1": (_case2(**{"constraint.X1": [0.1, 0.14]}), "constraint.X1"),
     "e1_at_start_outside": (_case2(**{"initial.q": [-0.08, -0.2]}), "initial.q"),
@@ -225,3 +226,11 @@ def test_a_resolved_scenario_checks_its_joints(tmp_path, capsys):
     data = _case2(joints=["shoulder", "elbow"])
     code, _, err = _run(["check", _write(tmp_path, data)], capsys)
     assert code == 2 and "joints" in err and "joint1" in err
+
+
+def test_unwritable_output_folder_is_a_bad_input_before_the_run(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code, stdout, err = _run(["run", SCENARIOS / "paper_case1.yaml", "--out", blocker / "sub", "--no-plots"], capsys)
+    assert code == 2 and "--out" in err and "cannot create the folder" in err
+    assert "simulating" not in stdout  # refused before any simulation
