@@ -211,10 +211,6 @@ class RobotModel:
             self.model, self.data, q
         )
 
-    def min_inertia_eigenvalue(self, q: np.ndarray) -> float:
-        """lambda_min(M0(q)) [kg m^2], for the sampled-data gain check."""
-        return float(np.linalg.eigvalsh(self.mass_matrix(q))[0])
-
     # ---- viewer support (pinocchio.visualize) ----
     # Used by blf_pin.viewer only. pinocchio.visualize (and through it meshcat) is imported
     # lazily, so the dynamics never need the viewer's dependencies.

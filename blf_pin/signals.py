@@ -84,9 +84,6 @@ class Sinusoid:
         """Value at one time t [s]."""
         return self.sample(np.array([t])).value[0]
 
-    def peak_deviation(self) -> np.ndarray:
-        """max_t |s(t) - offset| = |amplitude| per joint (over a full period)."""
-        return np.abs(self.amplitude)
 
 
 @dataclass(frozen=True)

@@ -179,3 +179,18 @@ def test_eq30_is_biased_by_configuration_dependent_inertia_and_the_momentum_obse
     r = run(_fast_motion("momentum", dt=2.5e-4))
     fine = np.max(np.abs(r.fhat[8000:] - r.f[8000:]))
     assert fine < 0.4 * errors["momentum"]
+
+
+def test_the_two_routes_to_eq33_agree(two_link):
+    # The hot loop forms eq. 33 from the step's M0 and C0 q' + G0; the API from one RNEA call.
+    ctrl = BLFController(np.array([1.8, 1.8]), np.array([20.0, 25.0]))
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        q, dq = rng.uniform(-1, 1, 2), rng.uniform(-2, 2, 2)
+        kq = np.array([0.3, 0.3])
+        v = ctrl.virtual(q, dq, q + rng.uniform(-0.2, 0.2, 2), rng.normal(size=2), rng.normal(size=2),
+                         kq, np.array([0.05, -0.02]), np.array([0.01, 0.03]))
+        fhat = rng.normal(size=2)
+        terms = two_link.dynamics_terms(q, dq, coriolis=False)
+        np.testing.assert_allclose(ctrl.torque_from_terms(terms.M, terms.nle, v, fhat),
+                                   ctrl.torque(two_link, q, dq, v, fhat), rtol=0, atol=1e-12)
