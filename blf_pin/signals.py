@@ -85,7 +85,6 @@ class Sinusoid:
         return self.sample(np.array([t])).value[0]
 
 
-
 @dataclass(frozen=True)
 class Bound:
     """Position constraint |q - center| < k_c(t), error bound k_q = k_c - X1 (Assumption 4)."""
