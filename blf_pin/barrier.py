@@ -155,13 +155,9 @@ class ImprovedLog(Barrier):
     def terms(self, e, k):
         u = e / k
         x = u * u
-        xmax = x.max()
-        if xmax < _SERIES_U * _SERIES_U:  # the common case, inlined: one power table, one product
-            s = (x[:, None] ** _POWERS) @ _SERIES
-            ux = u * x
-            return BarrierTerms(u, e / (1.0 - x), ux * s[:, 0], x * s[:, 1], xmax)
-        g, dg = _improved_g_dg(u, x, float(xmax))
-        return BarrierTerms(u, e / (1.0 - x), g, dg, float(xmax))
+        xmax = float(x.max())
+        g, dg = _improved_g_dg(u, x, xmax)
+        return BarrierTerms(u, e / (1.0 - x), g, dg, xmax)
 
 
 # ---------------------------------------------------------------- traditional log

@@ -105,6 +105,16 @@ def metrics_table(metrics: dict) -> str:
                      for r in rows)
 
 
+def _make_folder(option: str, folder: Path) -> None:
+    """Create an output folder before the run, so that an unwritable place costs no simulation."""
+    if folder.exists() and not folder.is_dir():
+        raise ScenarioError(f"{option} {folder}: exists and is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ScenarioError(f"{option} {folder}: cannot create the folder: {error.strerror}") from None
+
+
 def _load(path: Path):
     from .scenario import load_scenario
 
@@ -129,8 +139,6 @@ def _cmd_run(args) -> int:
 
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / s.name
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a folder")
     for flag, given in (("--realtime", args.realtime is not None), ("--zmq-url", args.zmq_url is not None),
                         ("--keep-open", args.keep_open)):
         if given and not args.view:
@@ -153,12 +161,9 @@ def _cmd_run(args) -> int:
                                 keep_open=args.keep_open, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
-    for option, folder in (("--out", out), ("--record", None if args.record is None else args.record.parent)):
-        if folder is not None:
-            try:  # before the run, so that an unwritable place costs no simulation
-                folder.mkdir(parents=True, exist_ok=True)
-            except OSError as error:
-                raise ScenarioError(f"{option} {folder}: cannot create the folder: {error.strerror}") from None
+    _make_folder("--out", out)
+    if args.record is not None:
+        _make_folder("--record", args.record.parent)
     print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
           f"{s.n} joints", flush=True)
     result = run(s, callbacks=callbacks)
@@ -166,11 +171,7 @@ def _cmd_run(args) -> int:
         print(f"replay: {recorder.save(args.record)} ({recorder.frames} frames)")
     metrics = result.metrics()
     metrics["scenario_file"] = str(args.scenario)
-    written = write_run(result, metrics, dump_resolved(s), out)
-    if not args.no_plots and result.steps > 1:
-        from .plots import plot_run
-
-        written += plot_run(result, out, observer=s.kf is not None)
+    written = write_run(result, metrics, dump_resolved(s), out, plots=not args.no_plots, observer=s.kf is not None)
     status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
     rtf = metrics["realtime_factor"]
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
@@ -195,8 +196,7 @@ def _cmd_compare(args) -> int:
     barriers = parse_barriers(args.barriers) if args.barriers is not None else None
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"--out {out}: exists and is not a folder")
+    _make_folder("--out", out)
     c = run_comparison(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs)
     written = write_comparison(c, out, plots=not args.no_plots)
     print(f"{s.name}: {len(c.barriers)} barriers, same k1, K2, observer and disturbance")

@@ -215,12 +215,8 @@ def write_barrier_run(scenario: Scenario, result: SimResult, barrier: str, out: 
     metrics["barrier"] = barrier
     if scenario.path is not None:
         metrics["scenario_file"] = str(scenario.path)
-    written = write_run(result, metrics, dump_resolved(replace(scenario, barrier=barrier, resolved=resolved)), out)
-    if plots and result.steps > 1:
-        from .plots import plot_run
-
-        written += plot_run(result, out, observer=scenario.kf is not None)
-    return written
+    return write_run(result, metrics, dump_resolved(replace(scenario, barrier=barrier, resolved=resolved)), out,
+                     plots=plots, observer=scenario.kf is not None)
 
 
 @dataclass(frozen=True)

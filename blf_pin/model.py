@@ -80,7 +80,7 @@ class RobotModel:
         self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
         self._zero = np.zeros(self.n)
         # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
-        # Check once, so that dynamics_terms mirrors it only where needed.
+        # Check once, so that _crba mirrors it only where needed.
         q = pin.neutral(model) + np.linspace(0.2, 0.9, self.n)
         M = pin.crba(model, self.data, q)
         self._mirror = not np.array_equal(M, M.T)
@@ -130,7 +130,7 @@ class RobotModel:
     def _joint_info(self, j: int) -> JointInfo:
         m = self.model
         joint = m.joints[j]
-        kind = "prismatic" if "P" in joint.shortname().replace("JointModel", "")[:1] else "revolute"
+        kind = "prismatic" if joint.shortname().removeprefix("JointModel").startswith("P") else "revolute"
         iq, iv = joint.idx_q, joint.idx_v
 
         def finite_or(value: float, default: float) -> float:
@@ -166,9 +166,16 @@ class RobotModel:
 
     # ----------------------------------------------------------------- dynamics
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """M0(q) [kg m^2], symmetric (CRBA fills the upper triangle only)."""
-        upper = pin.crba(self.model, self.data, q)
-        return np.triu(upper) + np.triu(upper, 1).T
+        """M0(q) [kg m^2], symmetric, an array of its own."""
+        return np.array(self._crba(q))
+
+    def _crba(self, q: np.ndarray) -> np.ndarray:
+        """CRBA, with the lower triangle mirrored where this Pinocchio build leaves it unfilled."""
+        M = pin.crba(self.model, self.data, q)
+        if self._mirror:
+            M = M.copy()
+            M[self._lower] = M.T[self._lower]
+        return M
 
     def dynamics_terms(self, q: np.ndarray, dq: np.ndarray, coriolis: bool = True) -> DynamicsTerms:
         """M0 (CRBA), C0 q' + G0 (RNEA) and, if asked, C0 (computeCoriolisMatrix) at (q, q').
@@ -177,10 +184,7 @@ class RobotModel:
         was: C0 needs its own call.) Without `coriolis`, C is None.
         """
         m, d = self.model, self.data
-        M = pin.crba(m, d, q)
-        if self._mirror:
-            M = M.copy()
-            M[self._lower] = M.T[self._lower]
+        M = self._crba(q)
         nle = pin.nonLinearEffects(m, d, q, dq)
         C = pin.computeCoriolisMatrix(m, d, q, dq) if coriolis else None
         return DynamicsTerms(M, nle, C)

@@ -50,11 +50,17 @@ def write_text(text: str, path: Path) -> None:
     _atomic_write(path, text)
 
 
-def write_run(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, out: Path) -> list[Path]:
-    """Write the run's data files into `out` (created); returns the paths written."""
+def write_run(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, out: Path, *,
+              plots: bool = False, observer: bool = False) -> list[Path]:
+    """Write the run's files into `out` (created): the data files and, with `plots`, the figures
+    (f against f_hat too when the run had an `observer`). Returns the paths written."""
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "trajectory.csv", out / "metrics.json", out / "scenario.yaml"]
     write_csv(result, paths[0])
     write_json(metrics, paths[1])
     write_text(resolved_yaml, paths[2])
+    if plots and result.steps > 1:
+        from .plots import plot_run  # matplotlib only when figures are asked for
+
+        paths += plot_run(result, out, observer=observer)
     return paths

@@ -4,6 +4,7 @@ the table's metrics and the `compare` command."""
 from __future__ import annotations
 
 import csv
+import io
 import json
 import pickle
 from pathlib import Path
@@ -242,7 +243,7 @@ def test_a_run_that_stops_being_finite_fails_the_command(tmp_path, capsys):
                              capsys)
     assert code == 1
     assert "run failed: quadratic" in err and "finite" in err
-    rows = {(r["barrier"], r["joint"]): r for r in csv.DictReader(open(out / "comparison.csv"))}
+    rows = {(r["barrier"], r["joint"]): r for r in csv.DictReader(io.StringIO((out / "comparison.csv").read_text()))}
     assert rows[("quadratic", "all")]["failure"] and not rows[("improved_log", "all")]["failure"]
     assert float(rows[("improved_log", "all")]["stopped_at"]) == pytest.approx(0.02)
     assert "stopped at the breach" in stdout
