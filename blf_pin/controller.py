@@ -10,6 +10,10 @@ With e1 = q - x_d, e1' = q' - x_d', a barrier giving phi = dV/de and B = g(e1 / 
 and C0 q' + G0 + M0 alpha' is one RNEA call. The paper's case 1 (eqs. 55-57) is this law
 with k_q constant and f_hat = 0; case 3 is k_q = 1e8. k1, K2 are diagonal gains [1/s].
 Stability (eq. 37) needs k1 > 0 and K2 > 1/2 per joint.
+
+`virtual_into` and `torque_into` are the law's one implementation: they write into
+preallocated `LawBuffers` (the hot loop of blf_pin.component.Controller); `virtual` and
+`torque_from_terms` call them with new arrays.
 """
 
 from __future__ import annotations
@@ -37,6 +41,24 @@ class VirtualControl(NamedTuple):
     u2max: float  # max_j (e1_j / k_q,j)^2: the bound is breached when it reaches 1
 
 
+class LawBuffers(NamedTuple):
+    """Arrays the law writes into, all of one shape ((n,), or (B, n) for B runs at once)."""
+
+    e1: np.ndarray  # q - x_d [rad] (set by the caller)
+    de1: np.ndarray  # q' - x_d' [rad/s] (set by the caller)
+    alpha: np.ndarray  # [rad/s]
+    dalpha: np.ndarray  # [rad/s^2]
+    e2: np.ndarray  # [rad/s]
+    phi: np.ndarray  # dV/de1
+    tau: np.ndarray  # eq. 33 [N m]
+    work1: np.ndarray  # scratch
+    work2: np.ndarray  # scratch
+
+    @classmethod
+    def full(cls, shape: tuple[int, ...], value: float = np.nan) -> LawBuffers:
+        return cls(*(np.full(shape, value) for _ in cls._fields))
+
+
 class BLFController:
     """One controller for every case: a barrier object and two diagonal gains."""
 
@@ -58,15 +80,47 @@ class BLFController:
         dkq: np.ndarray,
         ddkq: np.ndarray,
     ) -> VirtualControl:
-        """alpha, alpha', e2 and phi at one instant (eqs. 21-25)."""
-        e1 = q - xd
-        de1 = dq - dxd
-        u, phi, B, dB, u2max = self.barrier.terms(e1, kq)
-        k1 = self.k1
-        alpha = dxd - k1 * e1 - dkq * B
-        du = (de1 - u * dkq) / kq
-        dalpha = ddxd - k1 * de1 - ddkq * B - dkq * dB * du
-        return VirtualControl(e1, de1, alpha, dalpha, dq - alpha, phi, u2max)
+        """alpha, alpha', e2 and phi at one instant (eqs. 21-25), in new arrays."""
+        e1 = np.subtract(q, xd, dtype=float)
+        out = LawBuffers(e1, np.subtract(dq, dxd, dtype=float), *(np.empty_like(e1) for _ in range(7)))
+        u2max = self.virtual_into(out, dq, dxd, ddxd, kq, dkq, ddkq)
+        return VirtualControl(out.e1, out.de1, out.alpha, out.dalpha, out.e2, out.phi, u2max)
+
+    def virtual_into(
+        self,
+        out: LawBuffers,
+        dq: np.ndarray,
+        dxd: np.ndarray,
+        ddxd: np.ndarray,
+        kq: np.ndarray,
+        dkq: np.ndarray,
+        ddkq: np.ndarray,
+    ) -> float:
+        """alpha, alpha', e2, phi (eqs. 21-25) into `out` from out.e1, out.de1; returns max u^2.
+
+        Elementwise (over joints and any leading axis) except the barrier's max u^2; no array
+        is allocated here beyond what the barrier returns.
+        """
+        e1, de1, alpha, dalpha, e2, phi, _, w1, w2 = out
+        u, ph, B, dB, u2max = self.barrier.terms(e1, kq)
+        k1, sub, mul = self.k1, np.subtract, np.multiply
+        mul(k1, e1, alpha)  # alpha = x_d' - k1 e1 - k_q' B
+        sub(dxd, alpha, alpha)
+        mul(dkq, B, w1)
+        sub(alpha, w1, alpha)
+        mul(u, dkq, w1)  # u' = (e1' - u k_q') / k_q
+        sub(de1, w1, w1)
+        np.divide(w1, kq, w1)
+        mul(k1, de1, dalpha)  # alpha' = x_d'' - k1 e1' - k_q'' B - k_q' B'(u) u'
+        sub(ddxd, dalpha, dalpha)
+        mul(ddkq, B, w2)
+        sub(dalpha, w2, dalpha)
+        mul(dkq, dB, w2)
+        mul(w2, w1, w2)
+        sub(dalpha, w2, dalpha)
+        sub(dq, alpha, e2)
+        phi[...] = ph
+        return u2max
 
     def torque(
         self,
@@ -83,8 +137,25 @@ class BLFController:
         return tau
 
     def torque_from_terms(self, M: np.ndarray, nle: np.ndarray, v: VirtualControl, f_hat: np.ndarray) -> np.ndarray:
-        """Eq. 33 from M0 and C0 q' + G0 already computed at this state [N m]."""
-        return nle + M @ v.dalpha - self.K2 * v.e2 - v.phi - f_hat
+        """Eq. 33 from M0 and C0 q' + G0 already computed at this state [N m], in a new array."""
+        tau, work = np.empty_like(v.e2), np.empty_like(v.e2)
+        out = LawBuffers(v.e1, v.de1, v.alpha, v.dalpha, v.e2, v.phi, tau, work, work)
+        return self.torque_into(out, M, nle, f_hat)
+
+    def torque_into(self, out: LawBuffers, M: np.ndarray, nle: np.ndarray, f_hat: np.ndarray | None) -> np.ndarray:
+        """out.tau = C0 q' + G0 + M0 alpha' - f_hat - K2 e2 - phi (eq. 33) [N m]; returns out.tau.
+
+        M0 alpha' is the one product that is not elementwise (for (B, n) runs: a batched matmul).
+        """
+        tau, w1 = out.tau, out.work1
+        np.dot(M, out.dalpha, tau)
+        np.add(nle, tau, tau)
+        np.multiply(self.K2, out.e2, w1)
+        np.subtract(tau, w1, tau)
+        np.subtract(tau, out.phi, tau)
+        if f_hat is not None:
+            np.subtract(tau, f_hat, tau)
+        return tau
 
     def lyapunov_rate(self, v: VirtualControl) -> np.ndarray:
         """dV1/dt per joint as eq. 28 states it: -k1 phi e1 + phi e2."""

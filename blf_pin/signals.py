@@ -12,6 +12,7 @@ whole time grid at once, outside the control loop.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -112,3 +113,63 @@ class Disturbance:
             s = getattr(self, name)
             if s is not None and s.is_zero:
                 object.__setattr__(self, name, None)
+
+
+# Rows are tabulated a chunk of steps at a time (memory bounded on long runs): the first chunk
+# has _FIRST_CHUNK steps, each next one as many as came before (doubling), at most _CHUNK.
+_FIRST_CHUNK = 1 << 10
+_CHUNK = 1 << 14
+# A time within this fraction of a step of the grid is taken as on it (a loop's t += dt).
+_ON_GRID = 1e-6
+
+
+class SignalTable:
+    """Rows of time signals on the grid of a fixed-step loop, tabulated a chunk at a time.
+
+    `sample(times)` gives a tuple of arrays (len(times), n) or None (absent signals). For the
+    step starting at t = k dt, `at(t)` returns the rows at t (substeps = 1), or the tuple of
+    row tuples at t + m dt / substeps, m = 0..substeps (substeps > 1: the RK4 stage times).
+    Tabulated times are (integer j) * (dt / substeps), so every chunk gives the same bits as
+    one whole-run sample; a t off the grid (beyond 1e-6 dt) is sampled at t itself.
+    """
+
+    def __init__(self, sample: Callable[[np.ndarray], tuple[np.ndarray | None, ...]], dt: float,
+                 substeps: int = 1) -> None:
+        self._sample = sample
+        self._dt = float(dt)
+        self._inv = 1.0 / self._dt
+        self._h = self._dt / substeps
+        self._s = int(substeps)
+        self._base = 0
+        self._len = 0
+        self._entries: list = []
+
+    def at(self, t: float):
+        """The rows of the step starting at t [s] (see the class docstring)."""
+        k = round(t * self._inv)
+        i = k - self._base
+        if 0 <= i < self._len and t == k * self._dt:
+            return self._entries[i]
+        return self._lookup(t, k)
+
+    def _lookup(self, t: float, k: int):
+        if abs(t - k * self._dt) > _ON_GRID * self._dt or k < 0:
+            return self._entries_of(self._sample(t + self._h * np.arange(self._s + 1)), 1)[0]
+        i = k - self._base
+        if not 0 <= i < self._len:  # the chunk of steps k, k + 1, ...
+            self._base, i = k, 0
+            self._len = min(_CHUNK, max(_FIRST_CHUNK, k))
+            s = self._s
+            self._entries = self._entries_of(self._sample(np.arange(s * k, s * (k + self._len) + 1) * self._h),
+                                             self._len)
+        return self._entries[i]
+
+    def _entries_of(self, arrays: tuple[np.ndarray | None, ...], steps: int) -> list:
+        """Per step, the row tuple (substeps = 1) or the tuple of the substeps + 1 row tuples."""
+        points = steps * self._s + 1
+        columns = [[None] * points if a is None else list(a) for a in arrays]
+        rows = list(zip(*columns))
+        if self._s == 1:
+            return rows[:steps]
+        s = self._s
+        return [tuple(rows[s * i:s * i + s + 1]) for i in range(steps)]
