@@ -90,9 +90,17 @@ class PinocchioPlant:
         n = self.n
         self._y = np.full(2 * n, np.nan)
         self._q, self._dq = self._y[:n], self._y[n:]
-        self._K = np.empty((4, 2 * n))  # RK4 stage derivatives of y = (q, q')
+        # RK4 stage derivatives of y = (q, q') and the stage states, with their halves as views
+        # made once (slicing in the step costs more than the arithmetic at small n)
+        self._K = K = np.empty((4, 2 * n))
+        self._Kr = tuple(K[i] for i in range(4))
+        self._Kq = tuple(K[i, :n] for i in range(4))
+        self._Kv = tuple(K[i, n:] for i in range(4))
+        self._ys = ys = np.empty(2 * n)
+        self._qs, self._vs = ys[:n], ys[n:]
         self._weights = np.array([1.0, 2.0, 2.0, 1.0]) * (self.dt / 6.0)
         self._later = ((0.5 * self.dt, 1, 0), (0.5 * self.dt, 1, 1), (self.dt, 2, 2))  # (step, row, stage)
+        self._shape = (n,)
         self._f0: np.ndarray | None = None  # C b + d + e at the start of the last step
         self._a0: np.ndarray | None = None  # a at the start of the last step
         self._q0_last = self._q
@@ -130,17 +138,18 @@ class PinocchioPlant:
     def step(self, t: float, tau: np.ndarray) -> np.ndarray:
         """q'' at the start of the step [rad/s^2]; then (q, q') advanced by RK4 to t + dt, tau held."""
         n = self.n
-        if type(tau) is not np.ndarray or tau.shape != (n,):
+        if type(tau) is not np.ndarray or tau.shape != self._shape:
             tau = np.asarray(tau, dtype=float)
-            if tau.shape != (n,):
+            if tau.shape != self._shape:
                 raise ModelError(f"PinocchioPlant.step: tau has shape {tau.shape}, the model has {n} joints")
         if not (self._ready and math.isfinite(t)):
             raise ModelError(f"PinocchioPlant.step: t = {t!r} s is not finite" if self._ready
                              else "PinocchioPlant.step: call reset(q0, dq0) first")
         rows = self._none_rows if self._table is None else self._table.at(t)
         forward, coriolis, extra = self.model.forward_dynamics, self.model.coriolis_matrix, self.extra_torque
-        dot = np.dot
-        y, K = self._y, self._K
+        dot, add, mul = np.dot, np.add, np.multiply
+        y, K, Kr, Kq, Kv = self._y, self._K, self._Kr, self._Kq, self._Kv
+        ys, qs, vs = self._ys, self._qs, self._vs
         q, dq = self._q, self._dq
 
         # stage 1 at (t, q, q'): its input is also the disturbance at the start of the step
@@ -158,11 +167,11 @@ class PinocchioPlant:
         ddq = forward(q, dq, u0)
         if a is not None:
             ddq = ddq + a
-        K[0, :n] = dq
-        K[0, n:] = ddq
-        for h, j, prev in self._later:
-            ys = y + h * K[prev]
-            qs, vs = ys[:n], ys[n:]
+        Kq[0][...] = dq
+        Kv[0][...] = ddq
+        for h, j, prev in self._later:  # stages 2-4 at (t + h, y + h K_prev)
+            mul(Kr[prev], h, ys)
+            add(y, ys, ys)
             a, b, d = rows[j]
             u = tau
             if b is not None:
@@ -171,11 +180,11 @@ class PinocchioPlant:
                 u = u + d
             if extra is not None:
                 u = u + extra(qs, vs)
-            K[prev + 1, :n] = vs
+            Kq[prev + 1][...] = vs
             if a is not None:
-                np.add(forward(qs, vs, u), a, out=K[prev + 1, n:])
+                add(forward(qs, vs, u), a, Kv[prev + 1])
             else:
-                K[prev + 1, n:] = forward(qs, vs, u)
+                Kv[prev + 1][...] = forward(qs, vs, u)
         self._y = y = y + self._weights @ K
         self._q, self._dq = y[:n], y[n:]
         return ddq

@@ -111,20 +111,18 @@ def test_zoh_run_reproduces_the_continuous_loop(paper_results, case):
 
 
 def test_signal_rows_listed_by_chunks_give_the_same_run(monkeypatch):
-    # The loop lists signal rows a chunk of steps at a time (to bound memory on long runs);
-    # chunk boundaries every 7 steps must not change a single bit of the result.
-    import importlib
-
-    from blf_pin import run
+    # The controller and the plant tabulate signal rows a chunk of steps at a time (to bound
+    # memory on long runs); chunk boundaries every 7 steps must not change a single bit.
+    from blf_pin import run, signals
     from blf_pin.scenario import read_yaml, scenario_from_dict
 
-    sim = importlib.import_module("blf_pin.simulate")
     data = read_yaml(SCENARIOS / "paper_case2.yaml")
     data["duration"] = 0.5
     data["disturbance"]["torque"] = {"offset": 0.1, "amplitude": 0.2, "frequency": 3.0}  # every kind of half-step row
     s = scenario_from_dict(data, base_dir=SCENARIOS)
     whole = run(s)
-    monkeypatch.setattr(sim, "_CHUNK", 7)
+    monkeypatch.setattr(signals, "_CHUNK", 7)
+    monkeypatch.setattr(signals, "_FIRST_CHUNK", 7)
     chunked = run(s)
-    for name in ("q", "dq", "e1", "e2", "tau", "f", "fhat"):
+    for name in ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat"):
         np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
