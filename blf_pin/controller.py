@@ -145,10 +145,14 @@ class BLFController:
     def torque_into(self, out: LawBuffers, M: np.ndarray, nle: np.ndarray, f_hat: np.ndarray | None) -> np.ndarray:
         """out.tau = C0 q' + G0 + M0 alpha' - f_hat - K2 e2 - phi (eq. 33) [N m]; returns out.tau.
 
-        M0 alpha' is the one product that is not elementwise (for (B, n) runs: a batched matmul).
+        M0 alpha' is the one product that is not elementwise: for B runs (buffers (B, n), M
+        (B, n, n)) it is a batched matmul.
         """
         tau, w1 = out.tau, out.work1
-        np.dot(M, out.dalpha, tau)
+        if tau.ndim == 1:
+            np.dot(M, out.dalpha, tau)
+        else:
+            np.matmul(M, out.dalpha[..., None], tau[..., None])
         np.add(nle, tau, tau)
         np.multiply(self.K2, out.e2, w1)
         np.subtract(tau, w1, tau)
