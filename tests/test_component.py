@@ -170,7 +170,8 @@ def test_step_checks_its_inputs(case2, mid_state):
     fresh.reset(q, dq)
     assert np.array_equal(ctrl.step(t, list(q), tuple(dq)), fresh.step(t, q, dq))
     # huge but finite values (their product overflows) are not refused
-    ctrl.step(t, np.array([1e200, 0.0]), np.array([1e200, 0.0]))
+    with np.errstate(all="ignore"):
+        ctrl.step(t, np.array([1e200, 0.0]), np.array([1e200, 0.0]))
 
 
 def test_times_on_and_off_the_control_grid(case2, mid_state):
@@ -182,7 +183,8 @@ def test_times_on_and_off_the_control_grid(case2, mid_state):
     assert np.array_equal(ctrl.last.xd, case2.reference(1.5 * dt))
     ctrl.step(7 * dt * (1 + 1e-12), q, dq)  # a loop's accumulated t += dt: the grid's row
     assert np.array_equal(ctrl.last.xd, case2.reference.sample(np.arange(8) * dt).value[7])
-    ctrl.step(-dt, q, dq)  # before the grid
+    with np.errstate(all="ignore"):  # x_d(-dt) is far from q: the bound is breached there
+        ctrl.step(-dt, q, dq)  # before the grid
     assert np.array_equal(ctrl.last.kq, case2.bound.sample_kq(np.array([-dt]))[0][0])
 
 
@@ -277,3 +279,21 @@ def test_the_law_runs_over_a_batch_axis():
         for name in ("alpha", "dalpha", "e2", "phi"):
             assert np.array_equal(getattr(ref, name), getattr(out, name)[b]), name
         np.testing.assert_allclose(single.torque_into(ref, *(a[b] for a in dyn)), out.tau[b], rtol=0, atol=1e-12)
+
+
+def test_the_readme_loop_runs_and_says_what_the_readme_says(capsys, monkeypatch):
+    # The README's example of a user's own loop, as printed there, from the repository root.
+    import re
+
+    from reference import ROOT
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## The controller in your own loop"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    ratio = float(re.search(r"max \|e1\|/k_q = ([0-9.]+)", out).group(1))
+    assert ratio == pytest.approx(0.9, abs=5e-4)  # joint 2 starts at 90 % of its bound and stays below
+    f_hat, f = (np.array([float(x) for x in v.split()]) for v in re.findall(r"= \[([^\]]*)\]", out))
+    assert np.max(np.abs(f_hat - f)) < 0.002  # "within 0.002 N m of the unknown torque"
