@@ -25,6 +25,9 @@ import numpy as np
 from .barrier import Barrier, ImprovedLog
 
 
+_sub, _mul = np.subtract, np.multiply
+
+
 class InverseDynamics(Protocol):
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray: ...
 
@@ -103,7 +106,7 @@ class BLFController:
         """
         e1, de1, alpha, dalpha, e2, phi, _, w1, w2 = out
         u, ph, B, dB, u2max = self.barrier.terms(e1, kq)
-        k1, sub, mul = self.k1, np.subtract, np.multiply
+        k1, sub, mul = self.k1, _sub, _mul
         mul(k1, e1, alpha)  # alpha = x_d' - k1 e1 - k_q' B
         sub(dxd, alpha, alpha)
         mul(dkq, B, w1)

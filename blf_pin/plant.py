@@ -30,6 +30,7 @@ from .signals import Disturbance, SignalTable
 if TYPE_CHECKING:
     from .model import RobotModel
 
+_dot, _add, _mul = np.dot, np.add, np.multiply
 ExtraTorque = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (q, q') -> torque [N m]
 
 
@@ -101,6 +102,7 @@ class PinocchioPlant:
         self._weights = np.array([1.0, 2.0, 2.0, 1.0]) * (self.dt / 6.0)
         self._later = ((0.5 * self.dt, 1, 0), (0.5 * self.dt, 1, 1), (self.dt, 2, 2))  # (step, row, stage)
         self._shape = (n,)
+        self._forward, self._coriolis = model.forward_dynamics, model.coriolis_matrix
         self._f0: np.ndarray | None = None  # C b + d + e at the start of the last step
         self._a0: np.ndarray | None = None  # a at the start of the last step
         self._q0_last = self._q
@@ -146,8 +148,8 @@ class PinocchioPlant:
             raise ModelError(f"PinocchioPlant.step: t = {t!r} s is not finite" if self._ready
                              else "PinocchioPlant.step: call reset(q0, dq0) first")
         rows = self._none_rows if self._table is None else self._table.at(t)
-        forward, coriolis, extra = self.model.forward_dynamics, self.model.coriolis_matrix, self.extra_torque
-        dot, add, mul = np.dot, np.add, np.multiply
+        forward, coriolis, extra = self._forward, self._coriolis, self.extra_torque
+        dot, add, mul = _dot, _add, _mul
         y, K, Kr, Kq, Kv = self._y, self._K, self._Kr, self._Kq, self._Kv
         ys, qs, vs = self._ys, self._qs, self._vs
         q, dq = self._q, self._dq
