@@ -17,6 +17,7 @@ from .result import SimResult
 from .scenario import Scenario, load_scenario
 from .signals import Bound, Disturbance, Sinusoid
 from .simulate import Plant, run, simulate
+from .study import load_sweep, sweep
 
 __version__ = "0.1.0"
 
@@ -24,5 +25,5 @@ __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
     "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
     "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "load_robot",
-    "load_scenario", "make_barrier", "run", "run_comparison", "simulate",
+    "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "simulate", "sweep",
 ]

@@ -4,6 +4,7 @@
                 [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
     blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
+    blf-pin sweep SWEEP [--out DIR] [--jobs N] [--dask ADDRESS|local[:N]] [--resume] [--save-runs] [--no-plots]
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
 written), 2 bad input (one line on stderr naming file, key and value).
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -56,6 +58,7 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
     _add_compare(sub)
+    _add_sweep(sub)
     return p
 
 
@@ -78,6 +81,24 @@ def _add_compare(sub) -> None:
     c.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     c.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: one per barrier, "
                                                                     "at most the number of cores)")
+
+
+def _add_sweep(sub) -> None:
+    w = sub.add_parser("sweep", help="run a scenario many times with varied values (a sweep file) and tabulate")
+    w.add_argument("sweep", type=Path, help="sweep YAML file")
+    w.add_argument("--out", type=Path, default=None, help="output folder (default runs/<sweep name>)")
+    w.add_argument("--jobs", type=_positive_int, default=None,
+                   help="local worker processes (default: one per core; 1: in this process)")
+    w.add_argument("--dask", default=None, metavar="ADDRESS|local[:N]",
+                   help="run on the Dask scheduler at ADDRESS (tcp://host:port), or on a LocalCluster of N "
+                        "workers on 127.0.0.1 (default N: --jobs, else one per core)")
+    w.add_argument("--resume", action="store_true",
+                   help="continue the sweep in --out: skip the runs already in sweep.csv")
+    w.add_argument("--save-runs", action="store_true",
+                   help="also write each run's own files (trajectory.csv, metrics.json, ...) to OUT/runs/<id>/")
+    w.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    w.add_argument("--chunk", type=_positive_int, default=None, metavar="N",
+                   help="runs per task (default: up to 8, fewer when the sweep is small)")
 
 
 def _positive_int(text: str) -> int:
@@ -209,10 +230,42 @@ def _cmd_compare(args) -> int:
     return EXIT_RUN_FAILED if c.failed else EXIT_OK
 
 
+def _cmd_sweep(args) -> int:
+    from .study import load_sweep, run_sweep
+    from .study.backends import WorkerLost
+    from .study.runner import SweepInterrupted
+
+    s = load_sweep(args.sweep)
+    out = args.out if args.out is not None else Path("runs") / s.name
+    print(f"{s.name}: {s.size} runs ({s.shape}) of {s.base_file}", flush=True)
+    try:
+        o = run_sweep(s, out=out, jobs=args.jobs, dask=args.dask, resume=args.resume, save_runs=args.save_runs,
+                      plots=not args.no_plots, progress=True, chunk_size=args.chunk)
+    except SweepInterrupted as stop:
+        print(f"blf-pin: sweep {stop}; --resume continues it", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except WorkerLost as error:
+        print(f"blf-pin: sweep failed: {error}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+    feasible = len(o.rows) - len(o.infeasible)
+    rate = f", {o.throughput:,.0f} run-steps/s" if o.throughput else ""
+    session = f"{o.ran} runs in {o.wall_time_s:.1f} s on {o.backend}{rate}" if o.ran else "nothing left to run"
+    print(f"{s.name}: {feasible} of {s.size} runs feasible, {feasible - len(o.breached) - len(o.failed)} kept the "
+          f"bound, {len(o.breached)} breached, {len(o.failed)} failed ({session})")
+    if o.infeasible:
+        reason, k = Counter(r["reason"] for r in o.infeasible).most_common(1)[0]
+        print(f"{len(o.infeasible)} infeasible, e.g. ({k}x): {reason}")
+    print(f"wrote {out}/ ({', '.join(p.name for p in o.written)})")
+    for r in o.failed[:5]:
+        print(f"blf-pin: run {r['run']} failed: {r['failure']}", file=sys.stderr)
+    return EXIT_RUN_FAILED if o.failed else EXIT_OK
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare}[args.command](args)
+        return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare,
+                "sweep": _cmd_sweep}[args.command](args)
     except (ScenarioError, ModelError) as error:
         print(f"blf-pin: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

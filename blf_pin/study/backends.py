@@ -1,0 +1,204 @@
+"""Where chunks of runs execute: this process, local processes, or a Dask cluster.
+
+Every backend has one method that matters,
+
+    execute(chunks: Iterable[Chunk]) -> Iterator[(Chunk, rows)]
+
+which runs `engine.run_chunk` on each chunk and yields each chunk with its rows as soon as
+it finishes (in any order). It takes chunks lazily and keeps at most two per worker in
+flight, so a sweep of 10^5 runs is never listed at once. `close(abort=True)` (Ctrl-C or an
+error) drops the chunks not finished; what was yielded has been written by then.
+
+- `Serial`: this process, one chunk after another (jobs = 1, and the reference).
+- `Processes(jobs)`: a ProcessPoolExecutor; workers ignore Ctrl-C (the main process stops
+  them), so an interrupted sweep prints no worker tracebacks.
+- `Dask(address)`: a distributed scheduler at ADDRESS, or `Dask(None, workers=N)`, a
+  LocalCluster of N single-threaded worker processes on 127.0.0.1 without a dashboard.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any, Protocol
+
+from ..exceptions import BlfError, ScenarioError
+from .engine import Chunk, run_chunk
+
+Rows = list[dict[str, Any]]
+
+
+class MissingExtra(BlfError, ImportError):
+    """An optional dependency is not installed: the message names the extra to install."""
+
+
+class WorkerLost(BlfError):
+    """A worker process died (killed, out of memory): its chunk's runs are not in the table."""
+
+
+class Backend(Protocol):
+    workers: int
+    description: str
+
+    def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]: ...
+
+    def close(self, abort: bool = False) -> None: ...
+
+
+class Serial:
+    """Chunks in this process, in order."""
+
+    workers = 1
+    description = "this process"
+
+    def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]:
+        for chunk in chunks:
+            yield chunk, run_chunk(chunk)
+
+    def close(self, abort: bool = False) -> None:
+        pass
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class Processes:
+    """Chunks in `jobs` local worker processes."""
+
+    def __init__(self, jobs: int) -> None:
+        self.workers = jobs
+        self.description = f"{jobs} local processes"
+        self._pool: ProcessPoolExecutor | None = None
+
+    def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]:
+        self._pool = pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
+        pending: dict[Any, Chunk] = {}
+        todo = iter(chunks)
+
+        def refill() -> None:
+            while len(pending) < 2 * self.workers:
+                chunk = next(todo, None)
+                if chunk is None:
+                    return
+                pending[pool.submit(run_chunk, chunk)] = chunk
+
+        refill()
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
+                chunk = pending.pop(future)
+                try:
+                    rows = future.result()
+                except BrokenProcessPool:
+                    raise WorkerLost(f"a worker process died while running runs {_span(chunk)}; the table keeps "
+                                     "the chunks that finished (--resume runs the rest)") from None
+                yield chunk, rows
+            refill()
+
+    def close(self, abort: bool = False) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        if abort:
+            pool.shutdown(wait=False, cancel_futures=True)
+            # stop the chunks already running (the executor has no public way to)
+            for process in list((getattr(pool, "_processes", None) or {}).values()):
+                process.terminate()
+        pool.shutdown(wait=True)
+
+
+class Dask:
+    """Chunks as tasks of a Dask distributed scheduler (`address`), or of a LocalCluster."""
+
+    def __init__(self, address: str | None, workers: int | None = None) -> None:
+        distributed = _import_distributed()
+        self._cluster = None
+        if address is None:
+            n = workers or os.cpu_count() or 1
+            self._cluster = distributed.LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
+                worker_dashboard_address=None, silence_logs=logging.ERROR)
+            self._client = distributed.Client(self._cluster)
+            self.description = f"a Dask LocalCluster of {n} workers on 127.0.0.1"
+        else:
+            try:
+                self._client = distributed.Client(address, timeout=20)
+            except (OSError, TimeoutError, ValueError) as error:
+                raise ScenarioError(f"cannot reach a Dask scheduler at {address!r}: {error}".splitlines()[0],
+                                    key="--dask") from None
+            self.description = f"the Dask scheduler at {address}"
+        self.workers = max(1, sum(w.get("nthreads", 1) for w in
+                                  self._client.scheduler_info().get("workers", {}).values()))
+        self._futures: dict[Any, Chunk] = {}
+
+    def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]:
+        distributed = _import_distributed()
+        pending = self._futures
+        todo = iter(chunks)
+        flow = distributed.as_completed()
+
+        def refill() -> None:
+            while len(pending) < 2 * self.workers:
+                chunk = next(todo, None)
+                if chunk is None:
+                    return
+                future = self._client.submit(run_chunk, chunk, pure=False)
+                pending[future] = chunk
+                flow.add(future)
+
+        refill()
+        for future in flow:
+            chunk = pending.pop(future)
+            yield chunk, future.result()
+            refill()
+
+    def close(self, abort: bool = False) -> None:
+        if abort and self._futures:
+            self._client.cancel(list(self._futures))
+        self._futures.clear()
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise MissingExtra("--dask needs dask and distributed: install the extra, pip install 'blf-pin[dask]'") \
+            from None
+    return distributed
+
+
+def parse_dask(text: str) -> tuple[str | None, int | None]:
+    """--dask ADDRESS | local | local:N -> (address or None for a LocalCluster, N)."""
+    if text == "local":
+        return None, None
+    if text.startswith("local:"):
+        n = text[len("local:"):]
+        if not n.isdigit() or int(n) < 1:
+            raise ScenarioError(f"expected local:N with N a positive number of workers, got {text!r}", key="--dask")
+        return None, int(n)
+    if not text or any(c.isspace() for c in text):
+        raise ScenarioError(f"expected a scheduler address (tcp://host:port) or local[:N], got {text!r}",
+                            key="--dask")
+    return text, None
+
+
+def make_backend(jobs: int | None = None, dask: str | None = None) -> Backend:
+    """The backend for --jobs N / --dask ADDRESS|local[:N] (jobs = 1 and no Dask: this process)."""
+    if dask is not None:
+        address, n = parse_dask(dask)
+        return Dask(address, n or jobs)
+    jobs = jobs or os.cpu_count() or 1
+    return Serial() if jobs == 1 else Processes(jobs)
+
+
+def _span(chunk: Chunk) -> str:
+    ids = chunk.ids
+    return f"{ids[0]}-{ids[-1]}" if len(ids) > 1 else str(ids[0])
