@@ -20,14 +20,16 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import signal
+import tempfile
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from ..exceptions import BlfError, ScenarioError
-from .engine import Chunk, run_chunk
+from .engine import Chunk, run_chunk, warm_up
 
 Rows = list[dict[str, Any]]
 
@@ -118,11 +120,18 @@ class Dask:
     def __init__(self, address: str | None, workers: int | None = None) -> None:
         distributed = _import_distributed()
         self._cluster = None
+        self._scratch: str | None = None
         if address is None:
             n = workers or os.cpu_count() or 1
-            self._cluster = distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None,
-                worker_dashboard_address=None, silence_logs=logging.ERROR)
+            self._scratch = tempfile.mkdtemp(prefix="blf-pin-dask-")  # not a shared /tmp/dask-scratch-space
+            import dask
+
+            with dask.config.set({"temporary-directory": self._scratch}):
+                self._cluster = distributed.LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                    # no dashboard; the scheduler's HTTP routes (health) on a free loopback port
+                    dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                    worker_dashboard_address=None, silence_logs=logging.ERROR, local_directory=self._scratch)
             self._client = distributed.Client(self._cluster)
             self.description = f"a Dask LocalCluster of {n} workers on 127.0.0.1"
         else:
@@ -135,6 +144,12 @@ class Dask:
         self.workers = max(1, sum(w.get("nthreads", 1) for w in
                                   self._client.scheduler_info().get("workers", {}).values()))
         self._futures: dict[Any, Chunk] = {}
+        try:  # import blf-pin on every worker now, so that the sweep's clock measures runs
+            self._client.run(warm_up)
+        except Exception as error:  # e.g. blf-pin not installed on a worker
+            self.close()
+            raise ScenarioError(f"the Dask workers cannot run blf-pin: {error}".splitlines()[0], key="--dask") \
+                from None
 
     def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]:
         distributed = _import_distributed()
@@ -164,6 +179,8 @@ class Dask:
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
 
 
 def _import_distributed():

@@ -16,11 +16,13 @@ barrier by construction) and returns the same metric rows (`table.metric_row`'s 
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .. import exceptions
 from ..exceptions import Interrupted, ScenarioError
 from .robots import reuse_robots
 from .table import infeasible_row, metric_row
@@ -61,6 +63,10 @@ class Chunk:
 Engine = Callable[[list[tuple[int, "Scenario"]], Base], Iterable[tuple[int, dict[str, Any]]]]
 
 
+class _NoWarning(Warning):
+    """Stands for BlfWarning where the package has none yet."""
+
+
 def batch_key(overrides: Mapping[str, Any]) -> tuple:
     """Runs with equal keys have the same robot, dt, duration and barrier."""
     return tuple((k, repr(v)) for k, v in overrides.items() if k in BATCH_KEYS or k.startswith("robot."))
@@ -86,7 +92,9 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any]]:
     """The rows of a chunk's runs (metric columns and `run`), in the chunk's order."""
     rows: dict[int, dict[str, Any]] = {}
     feasible: list[tuple[int, Scenario]] = []
-    with reuse_robots():  # the base's robot is built once per chunk
+    with reuse_robots(), warnings.catch_warnings():  # the base's robot is built once per chunk
+        # a run's scenario warnings go to its row (`warnings`), not once per run to stderr
+        warnings.simplefilter("ignore", getattr(exceptions, "BlfWarning", _NoWarning))
         for run, overrides in chunk.runs:
             try:
                 feasible.append((run, resolve(chunk.base, overrides)))
@@ -96,6 +104,17 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any]]:
             for run, row in ENGINES[chunk.engine](feasible, chunk.base):
                 rows[run] = row
     return [{"run": run, **rows[run]} for run, _ in chunk.runs]
+
+
+def warm_up() -> None:
+    """Import what a run needs (a fresh worker process takes ~2 s), before the clock starts."""
+    from .. import scenario, simulate  # noqa: F401
+    from ..urdf import read_urdf  # noqa: F401
+
+    try:
+        import yourdfpy  # noqa: F401 (imported on the first URDF read otherwise)
+    except ImportError:
+        pass
 
 
 def simulate_single(runs: list[tuple[int, Scenario]], base: Base) -> Iterator[tuple[int, dict[str, Any]]]:

@@ -144,7 +144,7 @@ def figures_for(outcome: Outcome, out: Path) -> list[Path]:
 
     matplotlib.use("Agg")
     paths = []
-    grid = s.grid_axes
+    grid = [a for a in s.grid_axes if len(a.values) > 1]  # a grid of one value is a setting, not an axis
     if len(grid) >= 2:
         paths.append(_heatmap(outcome, out / f"heatmap_{_safe(s.metric)}.png"))
     elif len(grid) == 1 and not s.random_axes:
@@ -162,7 +162,8 @@ def _safe(name: str) -> str:
 def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     tmp = path.with_name(f".{path.stem}.tmp.png")
     fig.savefig(tmp, dpi=_DPI)
     plt.close(fig)
@@ -175,7 +176,7 @@ def _heatmap(outcome: Outcome, path: Path) -> Path:
     import numpy as np
 
     s = outcome.sweep
-    ax_y, ax_x = s.grid_axes[0], s.grid_axes[1]
+    ax_y, ax_x = [a for a in s.grid_axes if len(a.values) > 1][:2]
     cells: dict[tuple[int, int], list[dict[str, Any]]] = defaultdict(list)
     index = {a.key: {repr(v): i for i, v in enumerate(a.values)} for a in (ax_x, ax_y)}
     for point, group in by_point(outcome).items():
@@ -212,7 +213,7 @@ def _line(outcome: Outcome, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     s = outcome.sweep
-    axis = s.grid_axes[0]
+    axis = next(a for a in s.grid_axes if len(a.values) > 1)
     fig, ax = plt.subplots(figsize=(7.0, 4.0))
     xs = list(range(len(axis.values)))
     ys = [_values([r], s.metric)[0] if r["feasible"] and _values([r], s.metric) else math.nan for r in outcome.rows]
@@ -262,7 +263,8 @@ def _draws(outcome: Outcome, path: Path) -> Path:
     cols = [c for a in s.random_axes for c in a.columns]
     groups = list(by_point(outcome).items())[:MAX_PANELS]
     n = len(groups)
-    fig, axes = plt.subplots(1, n, figsize=(4.6 * n, 4.2), squeeze=False, sharex=True, sharey=True)
+    fig, axes = plt.subplots(1, n, figsize=(4.6 * n + 1.0, 4.2), squeeze=False, sharex=True, sharey=True,
+                             layout="constrained")
     x_col = cols[0]
     y_col = cols[1] if len(cols) > 1 else s.metric
     every = _values([r for r in outcome.rows if r["feasible"]], s.metric)

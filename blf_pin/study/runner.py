@@ -134,10 +134,11 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
         if todo:
             backend = make_backend(jobs, dask)
             outcome.backend = backend.description
+            t0 = time.perf_counter()  # a cluster's start-up is not the sweep's
             size = chunk_size or max(1, min(CHUNK_SIZE[engine], math.ceil(todo / (2 * backend.workers))))
             for chunk, rows in backend.execute(_chunks(sweep, base, set(done_rows), size, engine)):
                 specs = dict(chunk.runs)
-                full = [{"run": r["run"], **sweep.cells(specs[r["run"]]), **r} for r in rows]
+                full = [_complete(header, {"run": r["run"], **sweep.cells(specs[r["run"]]), **r}) for r in rows]
                 if writer is not None:
                     writer.append(full)
                 for r in full:
@@ -181,6 +182,11 @@ def sweep(source: str | Path | Mapping[str, Any], *, out: str | Path | None = No
 
 
 # ====================================================================== helpers
+def _complete(header: list[str], row: dict[str, Any]) -> dict[str, Any]:
+    """Every column of the table, None where the run has no value (as read back from sweep.csv)."""
+    return {c: row.get(c) for c in header}
+
+
 def _chunks(sweep: Sweep, base: Base, skip: set[int], size: int, engine: str) -> Iterator[Chunk]:
     """Consecutive runs with the same batch key, at most `size` per chunk."""
     runs: list[tuple[int, dict[str, Any]]] = []

@@ -306,8 +306,9 @@ def _probe(error, axis: Axis, value: Any, base: dict, scen_dir: str, base_file: 
     shown = f"grid value {_show(value)}" if not axis.random else f"value {_show(value)} (the distribution's centre)"
     try:
         data = apply_overrides(base, {axis.key: value}, file=file)
-    except ScenarioError as e:
-        raise error(where, _inner(e)) from None
+    except ScenarioError as e:  # a malformed key: say it once
+        text = _inner(e)
+        raise error(where, text[len(e.key) + 2:] if e.key and text.startswith(e.key + ": ") else text) from None
     try:
         scenario_from_dict(data, base_dir=scen_dir, file=base_file)
     except ScenarioError as e:
