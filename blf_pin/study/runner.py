@@ -147,8 +147,6 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
                 counts.add(full)
                 bar.update(len(full), counts)
         aborted = False
-    except KeyboardInterrupt:
-        raise SweepInterrupted(len(done_rows) + len(fresh), total, csv_path) from None
     finally:
         outcome.wall_time_s = time.perf_counter() - t0
         if backend is not None:
@@ -156,6 +154,11 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
         if writer is not None:
             writer.close()
         bar.close()
+        if aborted and sys.exc_info()[0] is KeyboardInterrupt:
+            # the file is the truth: a chunk written just before Ctrl-C is in it
+            done = len({r["run"] for r in read_table(csv_path, header)}) if csv_path is not None \
+                else len(done_rows) + len(fresh)
+            raise SweepInterrupted(done, total, csv_path) from None
     outcome.ran = len(fresh)
     outcome.rows = sorted([*done_rows.values(), *fresh.values()], key=lambda r: r["run"])
     if out is not None and outcome.complete:
