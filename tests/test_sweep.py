@@ -446,3 +446,50 @@ def test_a_bad_base_scenario_and_bad_options_exit_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as stop:
         main(["sweep", str(path), "--jobs", "0"])
     assert stop.value.code == 2 and "expected a positive integer" in capsys.readouterr().err
+
+
+# ====================================================================== extras and progress
+def test_missing_extras_are_one_line_errors(tmp_path, capsys, monkeypatch):
+    import blf_pin
+
+    _base(tmp_path)
+    path = _sweep_file(tmp_path, {"controller.k1": {"grid": [1.0]}})
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: import raises ImportError
+    code, _, err = _cli(["sweep", path, "--out", tmp_path / "o", "--dask", "local:2"], capsys)
+    assert code == 2 and err == "blf-pin: error: --dask needs dask and distributed: install the extra, " \
+                                "pip install 'blf-pin[dask]'\n"
+    monkeypatch.setitem(sys.modules, "pandas", None)
+    with pytest.raises(blf_pin.study.MissingExtra, match=r"pip install 'blf-pin\[pandas\]'"):
+        blf_pin.sweep(path, jobs=1)
+
+
+def test_progress_is_a_tqdm_bar_on_a_terminal_and_plain_lines_otherwise(tmp_path, capsys):
+    import fcntl
+    import pty
+    import struct
+    import termios
+
+    _base(tmp_path)
+    path = _sweep_file(tmp_path, {"controller.k1": {"grid": [1.0, 2.0]},
+                                  "initial.q": {"grid": [[-0.08, 0.05], [-0.08, -0.2]]}})
+    code, _, err = _cli(["sweep", path, "--out", tmp_path / "o", "--jobs", "1", "--no-plots"], capsys)
+    assert code == 0 and "t: 4/4 runs, 0 breached, 2 infeasible, 0 failed" in err  # stderr is not a terminal
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a 100-column terminal
+    proc = subprocess.Popen([sys.executable, "-m", "blf_pin", "sweep", str(path), "--out", str(tmp_path / "p"),
+                             "--jobs", "1", "--no-plots"], stdout=subprocess.PIPE, stderr=follower, cwd=tmp_path)
+    os.close(follower)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # the terminal closed: the process ended
+            break
+        if not chunk:
+            break
+        seen += chunk
+    proc.communicate(timeout=60)
+    os.close(leader)
+    text = seen.decode("utf-8", "replace")
+    assert proc.returncode == 0
+    assert "4/4" in text and "infeasible=2" in text and "run/s" in text and "t: 4/4 runs" not in text

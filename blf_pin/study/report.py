@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .spec import Sweep
+from .table import breached, failed
 
 if TYPE_CHECKING:
     from .runner import Outcome
@@ -62,15 +63,15 @@ def summary(outcome: Outcome, figures: list[str]) -> str:
     s = outcome.sweep
     rows = outcome.rows
     feasible = [r for r in rows if r["feasible"]]
-    held = [r for r in feasible if r["constraint_satisfied"]]
+    held = [r for r in feasible if not breached(r) and not failed(r)]
     lines = [f"# Sweep {s.name}", ""]
     if s.description:
         lines += [s.description, ""]
     lines += [
         f"- sweep file: `{s.file}`; base scenario: `{s.base_file}`",
-        f"- {s.size} runs ({s.shape}" + (f", seed {s.seed}" if s.seed is not None else "") + f"); joints: "
+        f"- {s.size} runs ({s.shape}" + (f", seed {s.seed}" if s.seed is not None else "") + "); joints: "
         + ", ".join(f"{j + 1} = {n}" for j, n in enumerate(s.joint_names)),
-        f"- varied: " + "; ".join(_axis_text(a) for a in s.axes),
+        "- varied: " + "; ".join(_axis_text(a) for a in s.axes),
         f"- feasible: {len(feasible)}; infeasible: {len(outcome.infeasible)}; bound kept: {len(held)}; "
         f"breached: {len(outcome.breached)}; failed (non-finite): {len(outcome.failed)}",
         f"- rms e1 after t = {s.transient:g} s; heatmap and histogram metric: `{s.metric}`",
@@ -85,9 +86,8 @@ def summary(outcome: Outcome, figures: list[str]) -> str:
     for point, group in by_point(outcome).items():
         f = [r for r in group if r["feasible"]]
         vals = _values(f, s.metric)
-        lines.append(f"| {_label(s, point)} | {len(group)} | {len(f)} | "
-                     f"{sum(bool(r['constraint_satisfied']) for r in f)} of {len(f)} | "
-                     f"{sum(r['constraint_satisfied'] is False for r in f)} | {sum(r['failure'] is not None for r in f)} "
+        b, x = sum(map(breached, f)), sum(map(failed, f))
+        lines.append(f"| {_label(s, point)} | {len(group)} | {len(f)} | {len(f) - b - x} of {len(f)} | {b} | {x} "
                      f"| {_fmt(statistics.median(vals)) if vals else '-'} | {_fmt(max(vals)) if vals else '-'} |")
     reasons = Counter(r["reason"] for r in outcome.infeasible)
     if reasons:
@@ -195,7 +195,7 @@ def _heatmap(outcome: Outcome, path: Path) -> Path:
     for (i, j), group in cells.items():
         f = [r for r in group if r["feasible"]]
         light = bool(f) and hi > lo and (z[i, j] - lo) / (hi - lo) > 0.6  # viridis is light at the top
-        b = sum(r["constraint_satisfied"] is False for r in f)
+        b = sum(map(breached, f))
         text = "infeasible" if not f else f"{z[i, j]:.3g}" + (f"\n{b} breached" if b else "")
         if f and len(f) < len(group):
             text += f"\n{len(group) - len(f)} infeasible"
@@ -219,7 +219,7 @@ def _line(outcome: Outcome, path: Path) -> Path:
     ys = [_values([r], s.metric)[0] if r["feasible"] and _values([r], s.metric) else math.nan for r in outcome.rows]
     ax.plot(xs, ys, "o-", color="C0")
     for x, r in zip(xs, outcome.rows):
-        if r["feasible"] and r["constraint_satisfied"] is False:
+        if breached(r):
             ax.plot(x, ys[x], "x", color="red", ms=10, mew=2)
         elif not r["feasible"]:
             ax.annotate("infeasible", (x, 0), xycoords=("data", "axes fraction"), ha="center", va="bottom",
@@ -244,7 +244,7 @@ def _histograms(outcome: Outcome, path: Path) -> Path:
     for k, (point, group) in enumerate(groups.items()):
         f = [r for r in group if r["feasible"]]
         vals = _values(f, s.metric)
-        b = sum(r["constraint_satisfied"] is False for r in f)
+        b = sum(map(breached, f)) + sum(map(failed, f))
         ax.hist(vals, bins=bins, histtype="step", lw=1.6, color=f"C{k % 10}",
                 label=f"{_label(s, point)}: {len(f) - b} of {len(f)} feasible keep the bound")
     if s.metric.startswith("max_e1_over_kq"):
@@ -273,9 +273,9 @@ def _draws(outcome: Outcome, path: Path) -> Path:
         def pick(rows, col):
             return [r.get(col) if r.get(col) is not None else math.nan for r in rows]
 
-        held = [r for r in group if r["feasible"] and r["constraint_satisfied"]]
-        broke = [r for r in group if r["feasible"] and r["constraint_satisfied"] is False and r["failure"] is None]
-        bad = [r for r in group if r["feasible"] and r["failure"] is not None]
+        broke = [r for r in group if breached(r)]
+        bad = [r for r in group if failed(r)]
+        held = [r for r in group if r["feasible"] and not breached(r) and not failed(r)]
         off = [r for r in group if not r["feasible"]]
         sc = ax.scatter(pick(held, x_col), pick(held, y_col), c=pick(held, s.metric), s=12, cmap="viridis",
                         vmin=lo, vmax=hi, label=f"bound kept ({len(held)})")
