@@ -31,6 +31,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -228,7 +229,7 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
     # ---- the base scenario
     scenario = data["scenario"]
     if isinstance(scenario, str) and scenario:
-        base_path = Path(base_dir) / scenario
+        base_path = Path(os.path.normpath(Path(base_dir) / scenario))  # sweeps/../scenarios/x -> scenarios/x
         try:
             base = read_yaml(base_path)
         except ScenarioError as e:  # name the sweep's key too: "sweep.yaml: scenario: base.yaml: file not found"
