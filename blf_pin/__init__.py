@@ -17,9 +17,18 @@ from .result import SimResult
 from .scenario import Scenario, load_scenario
 from .signals import Bound, Disturbance, Sinusoid
 from .simulate import Plant, run, simulate
-from .study import load_sweep, sweep
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """`sweep` and `load_sweep` (blf_pin.study), imported on first use: `blf-pin run` does not load them."""
+    if name in ("sweep", "load_sweep"):
+        from . import study
+
+        return getattr(study, name)
+    raise AttributeError(f"module 'blf_pin' has no attribute {name!r}")
+
 
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
