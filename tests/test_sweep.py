@@ -237,6 +237,16 @@ def test_processes_and_a_dask_local_cluster_give_the_same_table(tmp_path):
     assert dask.backend == "a Dask LocalCluster of 2 workers on 127.0.0.1"
     _equal_tables(serial, dask.rows)
     _equal_tables(serial, read_table(tmp_path / "d" / "sweep.csv", dask.header))
+    # --dask ADDRESS: a scheduler already running (here with two worker threads in this process)
+    import dask
+    import distributed
+
+    with dask.config.set({"temporary-directory": str(tmp_path)}), distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=False, protocol="tcp://", host="127.0.0.1",
+            dashboard_address=None) as cluster:
+        remote = run_sweep(s, dask=cluster.scheduler_address, chunk_size=2)
+    assert remote.backend == f"the Dask scheduler at {cluster.scheduler_address}"
+    _equal_tables(serial, remote.rows)
 
 
 def test_a_chunk_builds_the_robot_once(tmp_path, monkeypatch):

@@ -18,6 +18,7 @@ error) drops the chunks not finished; what was yielded has been written by then.
 
 from __future__ import annotations
 
+import atexit
 import logging
 import os
 import shutil
@@ -124,14 +125,19 @@ class Dask:
         if address is None:
             n = workers or os.cpu_count() or 1
             self._scratch = tempfile.mkdtemp(prefix="blf-pin-dask-")  # not a shared /tmp/dask-scratch-space
+            atexit.register(shutil.rmtree, self._scratch, True)  # a worker closing late may write in it again
             import dask
 
-            with dask.config.set({"temporary-directory": self._scratch}):
-                self._cluster = distributed.LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                    # no dashboard; the scheduler's HTTP routes (health) on a free loopback port
-                    dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
-                    worker_dashboard_address=None, silence_logs=logging.ERROR, local_directory=self._scratch)
+            try:
+                with dask.config.set({"temporary-directory": self._scratch}):
+                    self._cluster = distributed.LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        # no dashboard; the scheduler's HTTP routes (health) on a free loopback port
+                        dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                        worker_dashboard_address=None, silence_logs=logging.CRITICAL, local_directory=self._scratch)
+            except Exception as error:  # e.g. a script without `if __name__ == "__main__":` (spawned workers)
+                raise BlfError(f"cannot start a Dask LocalCluster ({error}); a script that runs a sweep on "
+                               "dask='local' must do so under `if __name__ == \"__main__\":`") from None
             self._client = distributed.Client(self._cluster)
             self.description = f"a Dask LocalCluster of {n} workers on 127.0.0.1"
         else:

@@ -31,6 +31,8 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from ..compare import summarize
 from ..exceptions import ConstraintBreach, ScenarioError
 
@@ -63,8 +65,9 @@ def columns(varied: Sequence[str], n: int) -> list[str]:
 
 def metric_row(result: SimResult, scenario: Scenario, *, transient: float) -> dict[str, Any]:
     """The metric columns of a run that was simulated (feasible)."""
-    m = result.metrics(transient=transient)
-    rows = summarize(result, scenario.barrier, transient=transient)
+    with np.errstate(over="ignore", invalid="ignore"):  # a run that diverged has inf metrics, not warnings
+        m = result.metrics(transient=transient)
+        rows = summarize(result, scenario.barrier, transient=transient)
     total = rows[-1]
     failure = result.failure
     row: dict[str, Any] = {
