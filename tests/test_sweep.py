@@ -319,12 +319,15 @@ def test_a_killed_sweep_resumes_to_the_complete_table(tmp_path, capsys):
     assert len(read_table(out / "sweep.csv", header)) == 12
 
 
-def test_ctrl_c_exits_130_keeping_finished_chunks_without_tracebacks(tmp_path):
+@pytest.mark.parametrize("backend", [["--jobs", "2"], ["--dask", "local:2"]], ids=["processes", "dask"])
+def test_ctrl_c_exits_130_keeping_finished_chunks_without_tracebacks(tmp_path, backend):
+    if backend[0] == "--dask":
+        pytest.importorskip("distributed")
     _base(tmp_path, duration=2.0)
     path = _sweep_file(tmp_path, {"controller.k1": {"grid": [1.0, 2.0, 3.0]},
                                   "controller.K2": {"grid": [10, 20, 30, 40]}})
     out = tmp_path / "o"
-    proc = _start(["sweep", path, "--out", out, "--jobs", "2", "--chunk", "1", "--no-plots"], tmp_path)
+    proc = _start(["sweep", path, "--out", out, *backend, "--chunk", "1", "--no-plots"], tmp_path)
     _wait_rows(out / "sweep.csv", 2, proc)
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the main process and its workers
     stdout, stderr = proc.communicate(timeout=60)

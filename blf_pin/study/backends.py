@@ -134,7 +134,8 @@ class Dask:
                         n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                         # no dashboard; the scheduler's HTTP routes (health) on a free loopback port
                         dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
-                        worker_dashboard_address=None, silence_logs=logging.CRITICAL, local_directory=self._scratch)
+                        worker_dashboard_address=None, silence_logs=logging.CRITICAL, local_directory=self._scratch,
+                        preload=["blf_pin.study._dask_worker"])  # workers ignore Ctrl-C: this process stops them
             except Exception as error:  # e.g. a script without `if __name__ == "__main__":` (spawned workers)
                 raise BlfError(f"cannot start a Dask LocalCluster ({error}); a script that runs a sweep on "
                                "dask='local' must do so under `if __name__ == \"__main__\":`") from None
