@@ -116,9 +116,14 @@ def _make_folder(option: str, folder: Path) -> None:
 
 
 def _load(path: Path):
+    import warnings
+
+    from .exceptions import BlfWarning
     from .scenario import load_scenario
 
-    scenario = load_scenario(path)
+    with warnings.catch_warnings():  # printed below, once each, without Python's formatting
+        warnings.simplefilter("ignore", BlfWarning)
+        scenario = load_scenario(path)
     for w in scenario.warnings:
         print(f"warning: {w}", file=sys.stderr)
     return scenario

@@ -65,3 +65,10 @@ class ConstraintBreach(SimulationError):
 
 class Interrupted(SimulationError):
     """The user stopped the run (Ctrl-C); the result holds every step up to then."""
+
+
+class BlfWarning(UserWarning):
+    """A problem that does not prevent a run (e.g. gains outside eq. 37's sufficient condition).
+
+    Emitted with warnings.warn; the scenario keeps its own in `scenario.warnings`.
+    """
