@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint schema clean
 
 $(VENV)/.base: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +20,10 @@ demo: $(VENV)/.base
 
 test: $(VENV)/.test
 	$(PY) -m pytest -q
+
+# the JSON Schema and README's key table, from blf_pin/scenario_format.py (a test checks them)
+schema: $(VENV)/.base
+	$(PY) -m blf_pin.schema
 
 bench: $(VENV)/.base
 	$(PY) benchmarks/bench_steps.py

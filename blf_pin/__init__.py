@@ -3,6 +3,8 @@
     import blf_pin
     result = blf_pin.run(blf_pin.load_scenario("scenarios/paper_case2.yaml"))
     result.e1, result.metrics()["constraint_satisfied"]
+    faster = blf_pin.load_scenario("scenarios/paper_case2.yaml", overrides={"controller.K2": 40})
+    shorter = faster.replace(duration=5.0)  # validated again, as a file would be
 
 The viewer (`blf_pin.viewer`) is optional and not imported here.
 """
@@ -10,19 +12,20 @@ The viewer (`blf_pin.viewer`) is optional and not imported here.
 from .barrier import BARRIERS, Barrier, ImprovedLog, Log, Quadratic, Tan, make_barrier
 from .compare import Comparison, run_comparison
 from .controller import BLFController
-from .exceptions import BlfError, ConstraintBreach, ModelError, ScenarioError, SimulationError
+from .exceptions import BlfError, BlfWarning, ConstraintBreach, ModelError, ScenarioError, SimulationError
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
 from .result import SimResult
-from .scenario import Scenario, load_scenario
+from .overrides import apply_overrides
+from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import Bound, Disturbance, Sinusoid
 from .simulate import Plant, run, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
+    "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
     "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
-    "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "load_robot",
-    "load_scenario", "make_barrier", "run", "run_comparison", "simulate",
+    "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides",
+    "load_robot", "load_scenario", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate",
 ]

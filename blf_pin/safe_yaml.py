@@ -28,7 +28,7 @@ from .exceptions import ScenarioError
 from .text import one_line, show
 
 MAX_FILE_BYTES = 1 << 20  # 1 MiB; scenarios are a few kB
-MAX_NODES = 100_000  # scalars, lists and mappings after expanding aliases
+MAX_NODES = 20_000  # scalars, lists and mappings after expanding aliases (a 7-joint scenario: ~300)
 MAX_DEPTH = 50  # nesting of lists and mappings
 _MERGE = "tag:yaml.org,2002:merge"
 
@@ -85,7 +85,7 @@ class _Loader(yaml.SafeLoader):
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         if isinstance(node, yaml.MappingNode):
-            seen: dict[Any, int] = {}
+            seen: dict[Any, yaml.Mark] = {}
             for key_node, _ in node.value:
                 if key_node.tag == _MERGE:
                     continue
@@ -95,8 +95,10 @@ class _Loader(yaml.SafeLoader):
                 except TypeError:  # unhashable: the base class says so
                     continue
                 if first is not None:
-                    raise _Refused(f"duplicate key {show(key)} (first given on line {first})", key_node.start_mark)
-                seen[key] = key_node.start_mark.line + 1
+                    here = key_node.start_mark
+                    where = f"column {first.column + 1}" if first.line == here.line else f"line {first.line + 1}"
+                    raise _Refused(f"duplicate key {show(key)} (first given at {where})", here)
+                seen[key] = key_node.start_mark
         return super().construct_mapping(node, deep=deep)
 
     def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
@@ -174,7 +176,7 @@ def parse_yaml(text: str, *, file: str = "<yaml>") -> Any:
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except _Refused as error:
-        line = f"line {error.mark.line + 1}: " if error.mark else ""
+        line = f"line {error.mark.line + 1}, column {error.mark.column + 1}: " if error.mark else ""
         raise ScenarioError(f"{line}{error.message}", file=file) from None
     except yaml.constructor.ConstructorError as error:
         line = f"line {error.problem_mark.line + 1}: " if error.problem_mark else ""

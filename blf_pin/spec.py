@@ -263,7 +263,7 @@ class Choice(Type):
         return {"enum": self.options}
 
     def describe(self) -> str:
-        return " \\| ".join(f"`{o}`" for o in self.options)
+        return " | ".join(f"`{o}`" for o in self.options)
 
 
 class ListOf(Type):
@@ -411,7 +411,7 @@ class Either(Type):
         return {"anyOf": [t.schema() for t in self.alternatives]}
 
     def describe(self) -> str:
-        return " or ".join(t.describe() for t in self.alternatives)
+        return self.what.removeprefix("a ")
 
 
 # ============================================================================ sections
@@ -604,6 +604,8 @@ def _yaml(value: Any) -> str:
         return "true" if value else "false"
     if value is None:
         return "null"
+    if value == "":
+        return '""'
     if isinstance(value, float) and math.isinf(value):
         return ".inf" if value > 0 else "-.inf"
     return str(value)
@@ -621,5 +623,5 @@ def table(section: Section, extra: Sequence[tuple[str, Section]] = ()) -> str:
     for prefix, sec in extra:
         rows += sec.rows(prefix)
     lines = ["| key | type | default | unit | meaning |", "|---|---|---|---|---|"]
-    lines += [f"| {k} | {t} | {d} | {u} | {m} |" for k, t, d, u, m in rows]
+    lines += ["| " + " | ".join(cell.replace("|", "\\|") for cell in row) + " |" for row in rows]
     return "\n".join(lines) + "\n"

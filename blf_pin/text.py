@@ -9,6 +9,7 @@ other control characters, so that every message stays on one line.
 
 from __future__ import annotations
 
+import datetime
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -82,6 +83,8 @@ def _atom(value: Any, room: int) -> str:
         return repr(value)
     if isinstance(value, (str, bytes)):
         return repr(value[:room])  # repr escapes newlines and control characters
+    if isinstance(value, (datetime.date, datetime.time)):  # YAML reads 2001-01-01 as a date
+        return value.isoformat()
     try:
         import numpy as np
 

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # A scenario for any fixed-base arm: copy it and change `robot` only (an example-robot-data
 # name: ur10, z1, xarm7, so101, panda with locked_joints: [panda_finger_joint1,
 # panda_finger_joint2], ... or `urdf: PATH`). Nothing here names a joint: bounds come from the

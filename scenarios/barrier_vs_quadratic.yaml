@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # What a barrier is for: the paper's arm and time-varying bound (case 2), an unmodelled load
 # torque of (2.5, 1.0) N m on top of the paper's disturbance, and no observer to remove it.
 # With the same k1 and K2, the unconstrained backstepping law (quadratic, V = e^2/2) lets e1

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # A commented example of the scenario format (version 1), using .inf for "no constraint".
 #
 # Every per-joint value below may be a scalar (every joint), a list in model order, or a

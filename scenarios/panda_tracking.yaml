@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # Franka Panda (example-robot-data), 7 joints, fingers locked: each joint tracks a sinusoid
 # about the "ready" posture inside a time-varying envelope, against a disturbance, with the
 # eq. 30 observer on. K2 scales with the joint's inertia: the wrist (lambda_min(M0) ~ 0.0065

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # Case 1 of the seed paper (section 4.1): constant bound, no observer (eqs. 55-57).
 # k_q = k_c - X1 = 0.24 - 0.14 = 0.1 rad for both joints.
 name: paper_case1

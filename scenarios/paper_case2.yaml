@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # Case 2 of the seed paper (section 4.2): time-varying bound and the disturbance observer.
 # |q| < k_c(t) = (0.24 + 0.05 cos t, 0.24 + 0.05 sin t), k_q = k_c - X1.
 name: paper_case2

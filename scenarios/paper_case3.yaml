@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # Case 3 of the seed paper (section 4.3): the bound set to 1e8 (effectively unconstrained);
 # the improved barrier then behaves like V = e^2/2 and the same law still works.
 name: paper_case3

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # The comparison of the seed paper's section 4.3: case 3 (k_q = 1e8, "unconstrained") under
 # the improved barrier (the paper's, eqs. 21 and 33) and the traditional time-varying log
 # barrier of its ref. [43], V = 1/2 log(k^2 / (k^2 - e^2)), with the same gains.

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # A user's own URDF with meshes: a 3-link planar arm whose visuals are STL files found through
 # package:// URIs (package_dirs is relative to this file). Bounds come from the URDF limits:
 # |q - c| < (upper - lower)/2 - margin about c = (lower + upper)/2, here c = 0, k_c = 2.0 rad.

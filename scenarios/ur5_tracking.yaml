@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../schema/scenario.schema.json
 # Universal Robots UR5 (example-robot-data), 6 joints: tracking inside bounds derived from the
 # URDF limits, |q - c| < (upper - lower)/2 - margin, about a hand-set centre, with the observer.
 name: ur5_tracking
