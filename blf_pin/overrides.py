@@ -7,6 +7,7 @@ map). Overrides are applied in order to a copy of the input (never to the input 
 
 - a missing (or empty, `null`) intermediate mapping is created;
 - the value is set as given, replacing what was there (mappings are not merged);
+  the value DELETE removes the key instead, if it is there (the loader then uses its default);
 - a key that is empty or has an empty part ("", "a..b", ".a"), or that passes through a
   value that is not a mapping ("controller.K2.x" when K2 is a number), raises ScenarioError
   naming the key.
@@ -21,6 +22,13 @@ from collections.abc import Mapping
 from typing import Any
 
 from .exceptions import ScenarioError
+
+class _Delete:
+    def __repr__(self) -> str:
+        return "DELETE"
+
+
+DELETE: Any = _Delete()  # an override value that removes the key: {"initial.q": DELETE}
 
 # deeper than any scenario needs; bounds the copy of a hostile (or cyclic) Python mapping
 MAX_DEPTH = 64
@@ -44,6 +52,8 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any] | None
         target = out
         for i, part in enumerate(parts[:-1]):
             here = target.get(part)
+            if here is None and value is DELETE:  # nothing there to remove
+                break
             if here is None:
                 here = target[part] = {}
             elif not isinstance(here, dict):
@@ -51,7 +61,11 @@ def apply_overrides(data: Mapping[str, Any], overrides: Mapping[str, Any] | None
                 raise ScenarioError(f"cannot set this key: {where} holds a {type(here).__name__} value, not a mapping",
                                     file=file, key=_escape(key))
             target = here
-        target[parts[-1]] = _copy(value, file, 0, _Budget()) if isinstance(value, (Mapping, list, tuple)) else value
+        else:
+            if value is DELETE:
+                target.pop(parts[-1], None)
+                continue
+            target[parts[-1]] = _copy(value, file, 0, _Budget())
     return out
 
 

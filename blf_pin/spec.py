@@ -548,7 +548,7 @@ class Section(Type):
 
 class Signal(Type):
     """x(t) = offset + amplitude sin(frequency t + phase), per joint: a constant (a per-joint
-    value) or a mapping of those four keys. `read`'s default is the offset's default."""
+    value) or a mapping of those four keys. `read`'s default is the offset's default (0 if None)."""
 
     def __init__(self, offset: Number | None = None, unit: str = "") -> None:
         self.constant = PerJoint(offset)
@@ -559,10 +559,11 @@ class Signal(Type):
 
     def read(self, ctx: Ctx, key: str, value: Any, default: Any = None) -> Sinusoid:
         n = len(ctx.names)
+        default = 0.0 if default is None else default  # the offset's default
         if isinstance(value, Mapping) and value and all(k in self.constant.keys(ctx) for k in value):
             return Sinusoid.constant(self.constant.read(ctx, key, value, default), n)
         if isinstance(value, Mapping):
-            d = self.section.read(ctx, key, value, offset=0.0 if default is None else default)
+            d = self.section.read(ctx, key, value, offset=default)
             return Sinusoid(d["offset"], d["amplitude"], d["frequency"], d["phase"])
         if value is None or not self.constant.accepts(value):
             raise self.fail(ctx, key, value)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from blf_pin.exceptions import ScenarioError
-from blf_pin.overrides import MAX_DEPTH, MAX_NODES, apply_overrides
+from blf_pin.overrides import DELETE, MAX_DEPTH, MAX_NODES, apply_overrides
 
 RAW = {
     "robot": {"example": "double_pendulum"},
@@ -106,3 +106,10 @@ def test_shared_parts_are_copied_apart_and_cycles_depth_and_bombs_are_refused():
         apply_overrides({"a": deep}, {})
     with pytest.raises(ScenarioError, match="nested deeper"):
         apply_overrides({}, {"a": deep})
+
+
+def test_delete_removes_a_key_and_a_missing_one_is_no_error():
+    out = apply_overrides(RAW, {"controller.barrier": DELETE, "observer.kf": DELETE, "initial": DELETE})
+    assert out["controller"] == {"k1": {"joint1": 1.8, "joint2": 2.0}, "K2": 20} and "initial" not in out
+    assert "observer" not in out  # nothing to remove: nothing created
+    assert RAW["controller"]["barrier"] == "improved_log"
