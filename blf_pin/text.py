@@ -77,7 +77,7 @@ def _atom(value: Any, room: int) -> str:
         return repr(value)
     if isinstance(value, int):
         if value.bit_length() > 1000:  # beyond ~300 digits: describe, do not convert
-            return f"<an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits>"
+            return f"<an integer of {_digits(abs(value))} digits>"
         return repr(value)
     if isinstance(value, float):
         return repr(value)
@@ -95,3 +95,12 @@ def _atom(value: Any, room: int) -> str:
     except ImportError:  # pragma: no cover - numpy is a dependency
         pass
     return f"<{type(value).__name__}>"
+
+
+def _digits(value: int) -> str:
+    """The number of decimal digits of a positive integer, without converting it to text."""
+    bits = value.bit_length()
+    d = int((bits - 1) * math.log10(2)) + 1  # exact or one short
+    if bits > 10**6:
+        return f"about {d}"
+    return str(d + 1 if value >= 10**d else d)
