@@ -15,8 +15,8 @@ from .controller import BLFController
 from .exceptions import BlfError, BlfWarning, ConstraintBreach, ModelError, ScenarioError, SimulationError
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
-from .result import SimResult
 from .overrides import apply_overrides
+from .result import SimResult
 from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import Bound, Disturbance, Sinusoid
 from .simulate import Plant, run, simulate
@@ -24,8 +24,8 @@ from .simulate import Plant, run, simulate
 __version__ = "0.1.0"
 
 __all__ = [
-    "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
-    "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
+    "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
+    "Disturbance", "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
     "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides",
     "load_robot", "load_scenario", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate",
 ]

@@ -23,6 +23,7 @@ from typing import Any
 
 from .exceptions import ScenarioError
 
+
 class _Delete:
     def __repr__(self) -> str:
         return "DELETE"

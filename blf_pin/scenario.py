@@ -49,7 +49,17 @@ from .model import RobotModel, load_robot
 from .observer import OBSERVERS, Observer
 from .overrides import apply_overrides
 from .safe_yaml import read_yaml
-from .scenario_format import COMPARE, CONSTRAINT, CONTROLLER, DISTURBANCE, FORMAT_VERSION, INITIAL, OBSERVER, ROBOT, SCENARIO
+from .scenario_format import (
+    COMPARE,
+    CONSTRAINT,
+    CONTROLLER,
+    DISTURBANCE,
+    FORMAT_VERSION,
+    INITIAL,
+    OBSERVER,
+    ROBOT,
+    SCENARIO,
+)
 from .signals import Bound, Disturbance, Sinusoid
 from .spec import NO_DEFAULT, Ctx
 from .text import show

@@ -540,7 +540,8 @@ class Section(Type):
                 default = "none"
             else:
                 default = f"`{_yaml(key.default)}`"
-            out.append((f"`{name}`", key.type.describe(), default, key.unit, key.doc))
+            kind = key.type.describe() + (" or null" if key.nullable else "")
+            out.append((f"`{name}`", kind, default, key.unit, key.doc))
             if isinstance(key.type, Section):
                 out += key.type.rows(name)
         return out

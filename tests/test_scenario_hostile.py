@@ -188,7 +188,7 @@ def test_hostile_python_values_get_the_same_one_line_errors():
         deep = [deep]
     for value, needle in [(loop, "contains itself"), (deep, "nested deeper than"), (10 ** 5000, "out of range"),
                           ({"a": loop}, "contains itself"), (float("nan"), "must be finite")]:
-        message = _error(lambda: scenario_from_dict({**base, "duration": value}, file="api"))
+        message = _error(lambda v=value: scenario_from_dict({**base, "duration": v}, file="api"))
         assert message.startswith("api") and needle in message and message.isprintable(), message
 
 

@@ -133,3 +133,41 @@ def test_schema_and_loader_both_accept_good_variants(case, validator):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BlfWarning)
         scenario_from_dict(copy.deepcopy(data), base_dir=SCENARIOS, file="good.yaml")
+
+
+# ------------------------------------------------------------------ generated agreement
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_JUNK = st.one_of(
+    st.none(), st.booleans(), st.integers(-3, 3), st.floats(-1.0, 1.0), st.floats(0.01, 50.0),
+    st.just(float("inf")), st.text(max_size=6), st.lists(st.floats(0.01, 1.0), min_size=1, max_size=3),
+    st.just({}), st.just([]), st.just({"default": 0.5}), st.just({"joint1": 0.2}), st.just({"scale_by_inertia": 300}),
+    st.just({"offset": 0.1, "amplitude": 0.05}), st.sampled_from(["log", "tan", "improved_log", "nonlinear"]),
+)
+_PATHS = ["duration", "dt", "name", "description", "version", "initial", "initial.q", "initial.dq", "reference",
+          "reference.offset", "reference.amplitude", "constraint", "constraint.k_c", "constraint.X1",
+          "constraint.center", "constraint.from_urdf", "controller.k1", "controller.K2", "controller.barrier",
+          "observer", "observer.kf", "observer.type", "disturbance", "disturbance.M0", "disturbance.torque",
+          "compare", "compare.barriers", "robot.gravity", "joints", "unknown"]
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.function_scoped_fixture])
+@given(edits=st.lists(st.tuples(st.sampled_from(_PATHS), _JUNK), min_size=1, max_size=3))
+def test_what_the_loader_accepts_the_schema_accepts(edits, validator):
+    """The schema is the looser of the two (it cannot know the robot), never the stricter."""
+    from blf_pin.overrides import apply_overrides
+
+    try:
+        data = apply_overrides(_case2(), dict(edits))
+    except ScenarioError:
+        return
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BlfWarning)
+            scenario_from_dict(copy.deepcopy(data), base_dir=SCENARIOS, file="f.yaml")
+    except ScenarioError as error:
+        assert "\n" not in str(error)
+        return
+    assert validator.is_valid(data), (edits, [e.message for e in validator.iter_errors(data)][:3])
