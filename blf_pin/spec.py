@@ -370,7 +370,7 @@ class PerJoint(Type):
     def schema(self) -> dict[str, Any]:
         item = self.item.schema()
         return {"anyOf": [item, {"type": "array", "items": item, "minItems": 1},
-                          {"type": "object", "additionalProperties": item, "minProperties": 1}]}
+                          {"type": "object", "additionalProperties": item}]}
 
     def describe(self) -> str:
         return f"per-joint {self.item.describe()}"
