@@ -125,7 +125,7 @@ _KINDS = {stat.S_IFDIR: "a folder", stat.S_IFIFO: "a FIFO (named pipe)", stat.S_
 
 def read_text(path: str | Path, *, file: str | None = None, limit: int = MAX_FILE_BYTES) -> str:
     """The UTF-8 text of a regular file of at most `limit` bytes (never blocks on a FIFO)."""
-    file = str(path) if file is None else file
+    file = one_line(str(path) if file is None else file, 300)
     try:
         st = os.stat(path)
     except FileNotFoundError:
@@ -171,6 +171,7 @@ def _check_kind(st: os.stat_result, file: str, limit: int) -> None:
 
 def parse_yaml(text: str, *, file: str = "<yaml>") -> Any:
     """YAML text -> plain Python values, with the safe loader and its bounds."""
+    file = one_line(file, 300)
     if len(text) > MAX_FILE_BYTES:
         raise ScenarioError(f"the text is longer than {MAX_FILE_BYTES} characters", file=file)
     try:
@@ -197,7 +198,7 @@ def parse_yaml(text: str, *, file: str = "<yaml>") -> Any:
 
 def read_yaml(path: str | Path, *, file: str | None = None) -> dict[str, Any]:
     """Read and parse a YAML file whose top level is a mapping."""
-    file = str(path) if file is None else file
+    file = one_line(str(path) if file is None else file, 300)
     data = parse_yaml(read_text(path, file=file), file=file)
     if not isinstance(data, dict):
         raise ScenarioError(f"expected a mapping of keys at the top level, got {show(data)}", file=file)

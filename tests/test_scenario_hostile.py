@@ -221,3 +221,11 @@ def _error(f) -> str:
     except (ScenarioError, ModelError) as error:
         return str(error)
     raise AssertionError("no error")
+
+
+def test_a_file_name_with_a_newline_stays_one_line(tmp_path):
+    path = tmp_path / "bad\nname.yaml"
+    path.write_text(CASES["version_true"][0])
+    message = _error(lambda: load_scenario(path))
+    assert message.isprintable() and "bad\\nname.yaml: version:" in message
+    assert _error(lambda: load_scenario(tmp_path / "no\nfile.yaml")).endswith("no\\nfile.yaml: file not found")
