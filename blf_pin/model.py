@@ -9,7 +9,7 @@ or prismatic), so that q and q' have the same length n.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -77,6 +77,8 @@ class RobotModel:
         self.package_dirs = tuple(package_dirs)
         self.n: int = model.nv
         self.warnings: tuple[str, ...] = ()
+        self.urdf_xml: str = ""  # the normalised URDF the model was built from (from_urdf), for other engines
+        self.locked: dict[str, float] = {}  # joints removed by from_urdf(lock=...) -> their value [rad or m]
         self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
         self._zero = np.zeros(self.n)
         # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
@@ -95,18 +97,22 @@ class RobotModel:
         package_dirs: Sequence[str | Path] = (),
         gravity: Sequence[float] | None = None,
         lock: Sequence[str] | Mapping[str, float] | None = None,
+        edit: Callable[[str], str] | None = None,
     ) -> RobotModel:
         """Build the model, its visual and collision geometry from a URDF file.
 
         `lock` removes joints (held at neutral, or at the given values) by buildReducedModel.
+        `edit` rewrites the checked, normalised URDF text before Pinocchio reads it (plant
+        variants: blf_pin.mismatch.edit_urdf); the result is kept as `urdf_xml`.
         """
         from .urdf import read_urdf
 
         dirs = [str(p) for p in package_dirs]
         source = read_urdf(path, dirs)
         path = source.path
+        xml = source.xml if edit is None else edit(source.xml)
         try:
-            model = pin.buildModelFromXML(source.xml)
+            model = pin.buildModelFromXML(xml)
         except (RuntimeError, ValueError) as error:
             first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
             raise ModelError(f"{path}: Pinocchio cannot build this URDF: {first}") from None
@@ -114,7 +120,7 @@ class RobotModel:
         geometry = []
         for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
             try:  # geometry only serves the viewer; missing meshes were reported by read_urdf
-                geometry.append(pin.buildGeomFromUrdfString(model, source.xml, kind, package_dirs=dirs))
+                geometry.append(pin.buildGeomFromUrdfString(model, xml, kind, package_dirs=dirs))
             except (RuntimeError, ValueError):
                 geometry.append(None)
         visual, collision = geometry
@@ -125,6 +131,9 @@ class RobotModel:
         robot = cls(model, visual, collision, source=str(path), package_dirs=dirs,
                     joint_types=source.joint_types)
         robot.warnings = source.warnings
+        robot.urdf_xml = xml
+        if lock:
+            robot.locked = {name: float(lock[name]) if isinstance(lock, Mapping) else 0.0 for name in lock}
         return robot
 
     def _joint_info(self, j: int) -> JointInfo:
@@ -159,6 +168,20 @@ class RobotModel:
     @property
     def joint_names(self) -> tuple[str, ...]:
         return tuple(j.name for j in self.joints)
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia per joint [kg m^2] (or [kg]): added to the diagonal of M(q) by CRBA,
+        and honoured by ABA and RNEA (Pinocchio's model.armature)."""
+        return np.array(self.model.armature)
+
+    def set_armature(self, armature: Sequence[float] | np.ndarray) -> None:
+        """Set the rotor inertia per joint, model order [kg m^2]; each >= 0 and finite."""
+        a = np.asarray(armature, dtype=float)
+        if a.shape != (self.n,) or not np.all(np.isfinite(a)) or np.any(a < 0):
+            raise ModelError(f"{self.source or self.name}: armature must be {self.n} finite values >= 0, "
+                             f"got {a.tolist()}")
+        self.model.armature = a
 
     def neutral(self) -> np.ndarray:
         """Neutral configuration [rad or m] (zeros for revolute and prismatic joints)."""
