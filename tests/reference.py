@@ -37,3 +37,24 @@ def closed_form_G(q):
     return np.array([(M1 * R1 + M2 * L1) * GRAV * np.cos(q[0]) + M2 * R2 * GRAV * c12, M2 * R2 * GRAV * c12])
 
 
+
+
+def closed_form_terms(q, dq, *, m2=M2, i2=I2, payload_mass=0.0, payload_at=0.0, payload_inertia=0.0):
+    """M, C q' + G of the 2-link arm with link 2's mass m2 [kg] and inertia i2 [kg m^2] (about
+    its centre at R2, the joint axis) changed, plus a payload of mass payload_mass at
+    payload_at [m] along link 2 with its own payload_inertia about its centre.
+
+    Link 2 and the payload are one rigid body: mass m, centre r, inertia I about r
+    (parallel-axis theorem), entered into eq. 51 in place of (m2, r2, I2)."""
+    m = m2 + payload_mass
+    r = (m2 * R2 + payload_mass * payload_at) / m
+    inertia = i2 + m2 * (R2 - r) ** 2 + payload_inertia + payload_mass * (payload_at - r) ** 2
+    c2, s2 = np.cos(q[1]), np.sin(q[1])
+    m11 = M1 * R1**2 + m * (L1**2 + r**2 + 2 * L1 * r * c2) + I1 + inertia
+    m12 = m * (r**2 + L1 * r * c2) + inertia
+    m22 = m * r**2 + inertia
+    hs = m * L1 * r * s2
+    C = np.array([[-hs * dq[1], -hs * (dq[0] + dq[1])], [hs * dq[0], 0.0]])
+    c12 = np.cos(q[0] + q[1])
+    G = np.array([(M1 * R1 + m * L1) * GRAV * np.cos(q[0]) + m * r * GRAV * c12, m * r * GRAV * c12])
+    return np.array([[m11, m12], [m12, m22]]), C @ dq + G
