@@ -117,7 +117,9 @@ class MujocoPlant:
                 joint = spec.joint(name)
                 joint.armature = float(armature[i])
                 if friction is not None:
-                    joint.damping = float(joint.damping) + float(friction.viscous[i])
+                    damping = np.atleast_1d(np.array(joint.damping, dtype=float))  # MuJoCo 4: [linear, ...]
+                    damping[0] += friction.viscous[i]
+                    joint.damping = damping if np.ndim(joint.damping) else float(damping[0])
                     joint.frictionloss = float(joint.frictionloss) + float(friction.coulomb[i])
             spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
             spec.option.timestep = self.dt
