@@ -290,7 +290,7 @@ def test_case2_closed_loop_on_mujoco_is_run(case2_free):
 
 def test_case2_open_loop_replay_agrees_until_instability_amplifies_rounding(case2_free):
     """The logged torques replayed open loop on MuJoCo: the free arm is unstable (gravity,
-    e-folding ~0.5 s), so rounding differences grow: measured 2.7e-13 rad at 5 s, 1.3e-9 at
+    e-folding in 0.6-0.8 s), so rounding differences grow: measured 2.7e-13 rad at 5 s, 1.3e-9 at
     10 s, 5.9e-4 at 20 s. Over the first 5 s the bound is 1e-10 rad (300x the measurement)."""
     scenario, res = case2_free
     plant = MujocoPlant(scenario.robot, scenario.dt)
