@@ -67,6 +67,7 @@ def pinocchio_plant(model, dt, extra):
 
 
 def per_call(step, calls: int, repeat: int) -> float:
+    """Median seconds per call of step(k), k = 0..calls-1, over `repeat` runs."""
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -74,6 +75,28 @@ def per_call(step, calls: int, repeat: int) -> float:
             step(k)
         times.append((time.perf_counter() - t0) / calls)
     return statistics.median(times)
+
+
+def time_plant(plant, q0, dq0, tau, dt, calls, repeat) -> float:
+    """A plant's step (Plant protocol), restarted from (q0, dq0) every 500 steps."""
+    def call(k):
+        if k % 500 == 0:
+            plant.reset(q0, dq0)
+        plant.step(k * dt, tau)
+    return per_call(call, calls, repeat)
+
+
+def time_mj_step(m, d, q0, dq0, tau, calls, repeat) -> float:
+    """Bare mujoco.mj_step with tau in qfrc_applied, restarted every 500 steps."""
+    import mujoco
+
+    d.qfrc_applied[:] = tau
+
+    def call(k):
+        if k % 500 == 0:
+            d.qpos[:], d.qvel[:] = q0, dq0
+        mujoco.mj_step(m, d)
+    return per_call(call, calls, repeat)
 
 
 def main() -> int:
@@ -96,32 +119,10 @@ def main() -> int:
         for friction in (None, Friction(0.1, 0.2, n=model.n)):
             mj = MujocoPlant(model, dt, friction=friction, urdf_dynamics=False)
             pin_plant, source = pinocchio_plant(model, dt, friction)
-
-            def mj_call(k, mj=mj):
-                if k % 500 == 0:
-                    mj.reset(q0, dq0)
-                mj.step(k * dt, tau)
-
-            def pin_call(k, pin_plant=pin_plant):
-                if k % 500 == 0:
-                    pin_plant.reset(q0, dq0)
-                pin_plant.step(k * dt, tau)
-
-            import mujoco
-
             raw = MujocoPlant(model, dt, friction=friction, urdf_dynamics=False)
-            raw.reset(q0, dq0)
-            m, d = raw.mj_model, raw.mj_data
-            d.qfrc_applied[:] = tau
-
-            def raw_call(k, m=m, d=d):
-                if k % 500 == 0:
-                    d.qpos[:], d.qvel[:] = q0, dq0
-                mujoco.mj_step(m, d)
-
-            t_mj = per_call(mj_call, args.calls, args.repeat)
-            t_raw = per_call(raw_call, args.calls, args.repeat)
-            t_pin = per_call(pin_call, args.calls, args.repeat)
+            t_mj = time_plant(mj, q0, dq0, tau, dt, args.calls, args.repeat)
+            t_raw = time_mj_step(raw.mj_model, raw.mj_data, q0, dq0, tau, args.calls, args.repeat)
+            t_pin = time_plant(pin_plant, q0, dq0, tau, dt, args.calls, args.repeat)
             label = "none" if friction is None else "b, c"
             print(f"{name:<9} {label:<9} {t_mj * 1e6:>15.1f} {t_raw * 1e6:>11.1f} {t_pin * 1e6:>17.1f} "
                   f"{t_pin / t_mj:>6.2f}")

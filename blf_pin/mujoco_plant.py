@@ -160,12 +160,12 @@ class MujocoPlant:
 
     @property
     def q(self) -> np.ndarray:
-        """Current position [rad], model order (read-only)."""
+        """Current position [rad], model order: a read-only view that step and reset update in place."""
         return self._q_view
 
     @property
     def dq(self) -> np.ndarray:
-        """Current velocity [rad/s], model order (read-only)."""
+        """Current velocity [rad/s], model order: a read-only view that step and reset update in place."""
         return self._dq_view
 
     def step(self, t: float, tau: np.ndarray) -> np.ndarray:
