@@ -142,10 +142,6 @@ class MujocoPlant:
         self.mj_data = mujoco.MjData(m)
         self._q = np.zeros(self.n)
         self._dq = np.zeros(self.n)
-        self._q_view = self._q.view()
-        self._dq_view = self._dq.view()
-        self._q_view.flags.writeable = False
-        self._dq_view.flags.writeable = False
         self._forward = mujoco.mj_forward
         self._rk4 = mujoco.mj_RungeKutta
 
@@ -160,13 +156,13 @@ class MujocoPlant:
 
     @property
     def q(self) -> np.ndarray:
-        """Current position [rad], model order: a read-only view that step and reset update in place."""
-        return self._q_view
+        """Current position [rad], model order: a new array after every step (a kept one stays as it was)."""
+        return self._q
 
     @property
     def dq(self) -> np.ndarray:
-        """Current velocity [rad/s], model order: a read-only view that step and reset update in place."""
-        return self._dq_view
+        """Current velocity [rad/s], model order: a new array after every step."""
+        return self._dq
 
     def step(self, t: float, tau: np.ndarray) -> np.ndarray:
         """q'' at (t, q, q') under tau [N m] held over the step (constraint forces included)
@@ -195,11 +191,11 @@ class MujocoPlant:
     def _read(self) -> None:
         d = self.mj_data
         if self._ordered:
-            self._q[:] = d.qpos
-            self._dq[:] = d.qvel
+            self._q = d.qpos.copy()
+            self._dq = d.qvel.copy()
         else:
-            self._q[:] = d.qpos[self._qadr]
-            self._dq[:] = d.qvel[self._vadr]
+            self._q = d.qpos[self._qadr]
+            self._dq = d.qvel[self._vadr]
 
 
 def _weld(mujoco, spec, name: str, value: float) -> None:

@@ -113,19 +113,21 @@ def test_mujoco_has_pinocchios_mass_matrix_and_acceleration(name, two_link, pand
 def test_step_is_rk4_at_dt_with_the_start_acceleration(two_link):
     """One step: q'' returned at the start, state advanced by classical RK4 (MuJoCo's) with
     tau held and viscous damping b q' at every stage, equal to the reference RK4 with
-    extra_torque = -b q' to rounding; the state is read-only and reset restarts it."""
+    extra_torque = -b q' to rounding; a state kept by the caller stays as it was; reset restarts."""
     fr = Friction([0.2, 0.1], 0.0)
     plant = MujocoPlant(two_link, 1e-3, friction=fr)
     q, dq, tau = np.array([-0.08, 0.05]), np.array([0.3, -0.2]), np.array([10.0, 2.0])
     plant.reset(q, dq)
+    kept = plant.q
     ddq = plant.step(0.0, tau)
+    np.testing.assert_array_equal(kept, q)
     np.testing.assert_allclose(ddq, two_link.forward_dynamics(q, dq, tau + fr(q, dq)), rtol=0, atol=1e-12)
     q1, dq1 = rk4_step(two_link, q, dq, tau, 1e-3, fr)
     np.testing.assert_allclose(plant.q, q1, rtol=0, atol=1e-15)  # |q| ~ 0.1: a few ulps
     np.testing.assert_allclose(plant.dq, dq1, rtol=0, atol=1e-13)  # |q'| ~ 30 after one step
     assert abs(plant.q[0] - q[0]) > 1e-5
-    with pytest.raises(ValueError):
-        plant.q[0] = 1.0
+    plant.q[0] = 1.0  # the caller's copy: the plant's state is not changed through it
+    np.testing.assert_allclose(plant.mj_data.qpos, q1, rtol=0, atol=1e-15)
     plant.reset(q, dq)
     np.testing.assert_array_equal(plant.q, q)
     assert plant.n == 2 and plant.joint_names == ("joint1", "joint2") and plant.dt == 1e-3
