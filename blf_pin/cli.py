@@ -137,9 +137,14 @@ def _make_folder(option: str, folder: Path) -> None:
 
 
 def _load(path: Path):
+    import warnings
+
+    from .exceptions import BlfWarning
     from .scenario import load_scenario
 
-    scenario = load_scenario(path)
+    with warnings.catch_warnings():  # printed below, once each, without Python's formatting
+        warnings.simplefilter("ignore", BlfWarning)
+        scenario = load_scenario(path)
     for w in scenario.warnings:
         print(f"warning: {w}", file=sys.stderr)
     return scenario
@@ -231,11 +236,18 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
+    import warnings
+
+    from .exceptions import BlfWarning
     from .study import load_sweep, run_sweep
     from .study.backends import WorkerLost
     from .study.runner import SweepInterrupted
 
-    s = load_sweep(args.sweep)
+    with warnings.catch_warnings():  # printed below, once each, without Python's formatting
+        warnings.simplefilter("ignore", BlfWarning)
+        s = load_sweep(args.sweep)
+    for w in s.warnings:
+        print(f"warning: base scenario: {w}", file=sys.stderr)
     out = args.out if args.out is not None else Path("runs") / s.name
     print(f"{s.name}: {s.size} runs ({s.shape}) of {s.base_file}", flush=True)
     try:

@@ -149,9 +149,14 @@ def test_an_infeasible_run_is_a_row_with_its_reason(tmp_path, capsys):
 
 
 def _header(path):
+    import warnings
+
+    from blf_pin.exceptions import BlfWarning
     from blf_pin.study.table import columns
 
-    s = load_sweep(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BlfWarning)
+        s = load_sweep(path)
     return columns(s.columns, len(s.joint_names))
 
 
@@ -506,3 +511,16 @@ def test_progress_is_a_tqdm_bar_on_a_terminal_and_plain_lines_otherwise(tmp_path
     text = seen.decode("utf-8", "replace")
     assert proc.returncode == 0
     assert "4/4" in text and "infeasible=2" in text and "run/s" in text and "t: 4/4 runs" not in text
+
+
+def test_scenario_warnings_go_to_the_rows_and_the_base_ones_are_printed_once(tmp_path, capsys):
+    _base(tmp_path, **{"observer.kf": 0.4})  # eq. 37 wants kf > 1/2: a warning of the base
+    path = _sweep_file(tmp_path, {"controller.K2": {"grid": [0.4, 20.0]}})  # K2 <= 1/2: a warning of run 0
+    code, _, err = _cli(["sweep", path, "--out", tmp_path / "o", "--jobs", "1", "--no-plots"], capsys)
+    assert code == 0, err
+    rows = read_table(tmp_path / "o" / "sweep.csv", _header(path))
+    assert "controller.K2" in rows[0]["warnings"] and "eq. 37" in rows[0]["warnings"]
+    assert "controller.K2" not in (rows[1]["warnings"] or "")
+    assert "observer.kf" in rows[1]["warnings"]  # the base's warning holds for every run
+    warned = [line for line in err.splitlines() if "warning" in line.lower()]
+    assert len(warned) == 1 and warned[0].startswith("warning: base scenario: ") and "observer.kf" in warned[0]

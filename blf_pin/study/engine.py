@@ -22,8 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import exceptions
-from ..exceptions import Interrupted, ScenarioError
+from ..exceptions import BlfWarning, Interrupted, ScenarioError
 from .robots import reuse_robots
 from .table import infeasible_row, metric_row
 
@@ -63,10 +62,6 @@ class Chunk:
 Engine = Callable[[list[tuple[int, "Scenario"]], Base], Iterable[tuple[int, dict[str, Any]]]]
 
 
-class _NoWarning(Warning):
-    """Stands for BlfWarning where the package has none yet."""
-
-
 def batch_key(overrides: Mapping[str, Any]) -> tuple:
     """Runs with equal keys have the same robot, dt, duration and barrier."""
     return tuple((k, repr(v)) for k, v in overrides.items() if k in BATCH_KEYS or k.startswith("robot."))
@@ -94,7 +89,7 @@ def run_chunk(chunk: Chunk) -> list[dict[str, Any]]:
     feasible: list[tuple[int, Scenario]] = []
     with reuse_robots(), warnings.catch_warnings():  # the base's robot is built once per chunk
         # a run's scenario warnings go to its row (`warnings`), not once per run to stderr
-        warnings.simplefilter("ignore", getattr(exceptions, "BlfWarning", _NoWarning))
+        warnings.simplefilter("ignore", BlfWarning)
         for run, overrides in chunk.runs:
             try:
                 feasible.append((run, resolve(chunk.base, overrides)))

@@ -32,6 +32,7 @@ import itertools
 import json
 import math
 import os
+import warnings
 import zlib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -40,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ScenarioError
+from ..exceptions import BlfWarning, ScenarioError
 from ..overrides import apply_overrides
 from .robots import reuse_robots
 
@@ -125,6 +126,7 @@ class Sweep:
     transient: float  # [s]
     joint_names: tuple[str, ...]
     digest: str  # sha256 of the sweep and base scenario contents (resume refuses a changed sweep)
+    warnings: tuple[str, ...] = ()  # the base scenario's (each run's own are in its row)
 
     @property
     def grid_axes(self) -> tuple[Axis, ...]:
@@ -274,7 +276,8 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
         raise error("vary", f"{size} runs: more than {MAX_RUNS}; split the sweep")
 
     # ---- the base must be a valid scenario; each axis alone must give well-formed values
-    with reuse_robots():
+    with reuse_robots(), warnings.catch_warnings():  # the base's warnings are emitted once, below
+        warnings.simplefilter("ignore", BlfWarning)
         try:
             base_scenario = scenario_from_dict(base, base_dir=scen_dir, file=base_file)
         except ScenarioError as e:
@@ -294,9 +297,11 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
         raise error("metric", f"unknown metric {_show(metric)}; {hint}known: {', '.join(known[:14])}, ... "
                               "(per joint: name_1, name_2, ...)")
     digest = _digest({"sweep": data, "scenario": base})
+    for message in base_scenario.warnings:
+        warnings.warn(f"base scenario: {message}", BlfWarning, stacklevel=3)
     return Sweep(name=name, file=file, description=description, base_file=base_file, base_dir=scen_dir,
                  base=base, axes=axes, samples=samples, seed=seed, metric=metric, transient=float(transient),
-                 joint_names=tuple(names), digest=digest)
+                 joint_names=tuple(names), digest=digest, warnings=tuple(base_scenario.warnings))
 
 
 def _probe(error, axis: Axis, value: Any, base: dict, scen_dir: str, base_file: str, file: str) -> None:
