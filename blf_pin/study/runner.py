@@ -116,7 +116,8 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
         if resume and has_table:
             _check_meta(out / META_NAME, sweep)
             for row in read_table(csv_path, header):
-                done_rows.setdefault(row["run"], row)  # a row written twice counts once
+                if 0 <= row["run"] < sweep.size:  # a row written twice counts once
+                    done_rows.setdefault(row["run"], row)
         _write_meta(out / META_NAME, sweep, header)
     total, todo = sweep.size, sweep.size - len(done_rows)
     outcome = Outcome(sweep, header, [], out=out)
