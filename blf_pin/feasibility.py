@@ -1,0 +1,98 @@
+"""Before the run: can the actuators produce the torque the reference alone needs?
+
+Tracking x_d exactly against f = M0(q) a(t) + C0(q, q') b(t) + d(t) takes
+tau = M0(x_d) x_d'' + C0(x_d, x_d') x_d' + G0(x_d) - f. Along x_d the check bounds it by
+
+    need_i(t) = |ID_i(t)| + |(M0(x_d) a)_i| + |(C0(x_d, x_d') b)_i| + |d_i(t)|      [N m]
+
+(ID = RobotModel.inverse_dynamics along x_d; the disturbance's terms taken with the worst
+sign) and reports where need_i > effort_i. A ratio above 1 means that no controller can make
+q follow x_d there; a ratio below 1 is necessary, not sufficient: the feedback terms
+(-K2 e2 - phi, which grow near the bound) come on top.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from .signals import Disturbance, Samples
+
+if TYPE_CHECKING:
+    from .model import RobotModel
+
+
+class Excess(NamedTuple):
+    """Where the reference needs more torque than a joint has (the largest ratio)."""
+
+    joint: int  # index in model order
+    t: float  # time of the largest ratio [s]
+    ratio: float  # need / effort there
+    need: float  # [N m]
+    effort: float  # [N m]
+    t_first: float  # first time any joint's need exceeds its effort [s]
+
+    def describe(self, joint_names: Sequence[str]) -> str:
+        """One line naming joint, time and ratio."""
+        name = joint_names[self.joint] if self.joint < len(joint_names) else f"#{self.joint + 1}"
+        return (f"joint {name}: the reference needs {self.need:.4g} N m at t = {self.t:.6g} s, "
+                f"{self.ratio:.3g} x its effort limit {self.effort:.4g} N m "
+                f"(first exceeded at t = {self.t_first:.6g} s)")
+
+
+class TorqueNeed(NamedTuple):
+    """The torque the reference needs on a time grid, each (len(t), n) [N m]."""
+
+    t: np.ndarray  # [s]
+    inverse_dynamics: np.ndarray  # M0(x_d) x_d'' + C0(x_d, x_d') x_d' + G0(x_d)
+    disturbance: np.ndarray  # |M0 a| + |C0 b| + |d| along x_d (0 without a disturbance)
+    need: np.ndarray  # |inverse_dynamics| + disturbance
+    effort: np.ndarray  # (n,), inf for no limit
+
+    @property
+    def ratio(self) -> np.ndarray:
+        """need / effort, (len(t), n) (0 where the effort is infinite)."""
+        return self.need / self.effort
+
+    def excess(self) -> Excess | None:
+        """The joint and time of the largest need / effort above 1, or None when it fits."""
+        ratio = self.ratio
+        over = ratio > 1.0
+        if not over.any():
+            return None
+        k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        first = int(np.argmax(over.any(axis=1)))
+        return Excess(int(j), float(self.t[k]), float(ratio[k, j]), float(self.need[k, j]),
+                      float(self.effort[j]), float(self.t[first]))
+
+
+def reference_torque(
+    model: RobotModel,
+    t: np.ndarray,
+    reference: Samples,
+    disturbance: Disturbance | None = None,
+    effort: np.ndarray | None = None,
+) -> TorqueNeed:
+    """The torque bound `need` along x_d on the grid t [s] against `effort` [N m] (default:
+    the URDF's, RobotModel.joints[i].effort). `reference` is x_d sampled on t."""
+    xd, dxd, ddxd = reference
+    T, n = xd.shape
+    inv = np.empty((T, n))
+    dist = np.zeros((T, n))
+    d = disturbance if disturbance is not None else Disturbance()
+    a = d.M0.sample(t).value if d.M0 is not None else None
+    b = d.C0.sample(t).value if d.C0 is not None else None
+    if d.torque is not None:
+        dist += np.abs(d.torque.sample(t).value)
+    for k in range(T):
+        inv[k] = model.inverse_dynamics(xd[k], dxd[k], ddxd[k])
+        if a is not None:
+            dist[k] += np.abs(model.mass_matrix(xd[k]) @ a[k])
+        if b is not None:
+            dist[k] += np.abs(model.coriolis_matrix(xd[k], dxd[k]) @ b[k])
+    if effort is None:
+        effort = np.array([j.effort for j in model.joints], dtype=float)
+    effort = np.broadcast_to(np.asarray(effort, dtype=float), (n,)).copy()
+    return TorqueNeed(np.asarray(t, dtype=float), inv, dist, np.abs(inv) + dist, effort)
