@@ -6,9 +6,11 @@ tau = M0(x_d) x_d'' + C0(x_d, x_d') x_d' + G0(x_d) - f. Along x_d the check boun
     need_i(t) = |ID_i(t)| + |(M0(x_d) a)_i| + |(C0(x_d, x_d') b)_i| + |d_i(t)|      [N m]
 
 (ID = RobotModel.inverse_dynamics along x_d; the disturbance's terms taken with the worst
-sign) and reports where need_i > effort_i. A ratio above 1 means that no controller can make
-q follow x_d there; a ratio below 1 is necessary, not sufficient: the feedback terms
-(-K2 e2 - phi, which grow near the bound) come on top.
+sign, as for an unknown f of that size) and reports where need_i > effort_i. `tracking` is
+the exact ID - f(x_d) for the formula disturbance: where |tracking_i| > effort_i no controller
+can make q follow x_d. Neither says whether the bound holds (q may lag x_d inside it and
+the arm's actual q may need less); a ratio below 1 is necessary for exact tracking, not
+sufficient: the feedback terms (-K2 e2 - phi, which grow near the bound) come on top.
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ class TorqueNeed(NamedTuple):
     inverse_dynamics: np.ndarray  # M0(x_d) x_d'' + C0(x_d, x_d') x_d' + G0(x_d)
     disturbance: np.ndarray  # |M0 a| + |C0 b| + |d| along x_d (0 without a disturbance)
     need: np.ndarray  # |inverse_dynamics| + disturbance
+    tracking: np.ndarray  # inverse_dynamics - f(x_d): the torque of exact tracking
     effort: np.ndarray  # (n,), inf for no limit
 
     @property
@@ -56,15 +59,17 @@ class TorqueNeed(NamedTuple):
         """need / effort, (len(t), n) (0 where the effort is infinite)."""
         return self.need / self.effort
 
-    def excess(self) -> Excess | None:
-        """The joint and time of the largest need / effort above 1, or None when it fits."""
-        ratio = self.ratio
+    def excess(self, exact: bool = False) -> Excess | None:
+        """The joint and time of the largest need / effort above 1 (|tracking| / effort if
+        `exact`), or None when it fits."""
+        ratio = np.abs(self.tracking) / self.effort if exact else self.ratio
+        need = np.abs(self.tracking) if exact else self.need
         over = ratio > 1.0
         if not over.any():
             return None
         k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
         first = int(np.argmax(over.any(axis=1)))
-        return Excess(int(j), float(self.t[k]), float(ratio[k, j]), float(self.need[k, j]),
+        return Excess(int(j), float(self.t[k]), float(ratio[k, j]), float(need[k, j]),
                       float(self.effort[j]), float(self.t[first]))
 
 
@@ -80,19 +85,23 @@ def reference_torque(
     xd, dxd, ddxd = reference
     T, n = xd.shape
     inv = np.empty((T, n))
-    dist = np.zeros((T, n))
+    dist = np.zeros((T, n))  # the bound
+    f = np.zeros((T, n))  # the signed formula
     d = disturbance if disturbance is not None else Disturbance()
     a = d.M0.sample(t).value if d.M0 is not None else None
     b = d.C0.sample(t).value if d.C0 is not None else None
     if d.torque is not None:
-        dist += np.abs(d.torque.sample(t).value)
+        f += d.torque.sample(t).value
+        dist += np.abs(f)
     for k in range(T):
         inv[k] = model.inverse_dynamics(xd[k], dxd[k], ddxd[k])
-        if a is not None:
-            dist[k] += np.abs(model.mass_matrix(xd[k]) @ a[k])
-        if b is not None:
-            dist[k] += np.abs(model.coriolis_matrix(xd[k], dxd[k]) @ b[k])
+        for signal, term in ((a, model.mass_matrix(xd[k]) if a is not None else None),
+                             (b, model.coriolis_matrix(xd[k], dxd[k]) if b is not None else None)):
+            if signal is not None:
+                part = term @ signal[k]
+                f[k] += part
+                dist[k] += np.abs(part)
     if effort is None:
         effort = np.array([j.effort for j in model.joints], dtype=float)
     effort = np.broadcast_to(np.asarray(effort, dtype=float), (n,)).copy()
-    return TorqueNeed(np.asarray(t, dtype=float), inv, dist, np.abs(inv) + dist, effort)
+    return TorqueNeed(np.asarray(t, dtype=float), inv, dist, np.abs(inv) + dist, inv - f, effort)

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 from asym_oracle import SECTION6_Q0, section6_law
 from reference import SCENARIOS, TWO_LINK
+from scipy.integrate import solve_ivp
 from zoh import zoh_run
 
 from blf_pin import BLFController, NonlinearObserver, RobotModel, Sinusoid, load_scenario, run
@@ -230,7 +230,7 @@ def test_alpha_and_tau_across_the_switch(two_link, name):
     for _ in range(10):
         t, q0, dq = _through_zero(rng, ctrl)
 
-        def at(eps):
+        def at(eps, t=t, q0=q0, dq=dq):
             q = q0 + eps
             v, _ = _virtual(ctrl, t, q, dq)
             return v.alpha, ctrl.torque(two_link, q, dq, v, fhat)

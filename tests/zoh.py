@@ -41,7 +41,6 @@ def zoh_run(model, ctrl, reference: Sinusoid, q0, dq0, *, duration: float, dt: f
         kq_all, dkq_all, ddkq_all = bound.sample_kq(t)
     dist = disturbance or Disturbance()
     a_h, b_h, d_h = (None if s is None else s.sample(th).value for s in (dist.M0, dist.C0, dist.torque))
-    need_C = b_h is not None
     log = {name: np.full((steps + 1, n), np.nan) for name in
            ("q", "dq", "e1", "de1", "e2", "kq", "tau", "tau_cmd", "fhat", "f", "xi", "phi", "alpha", "dalpha")}
     y = np.concatenate([np.asarray(q0, float), np.asarray(dq0, float)])
@@ -64,6 +63,8 @@ def zoh_run(model, ctrl, reference: Sinusoid, q0, dq0, *, duration: float, dt: f
         return np.concatenate([vs, acc])
 
     last = steps
+    errstate = np.errstate(all="ignore")  # a breach makes log(1 - u^2) NaN: detected below
+    errstate.__enter__()
     for k in range(steps + 1):
         q, dq = y[:n].copy(), y[n:].copy()
         terms = model.dynamics_terms(q, dq, False)
@@ -107,6 +108,7 @@ def zoh_run(model, ctrl, reference: Sinusoid, q0, dq0, *, duration: float, dt: f
         k3 = deriv(j + 1, y + 0.5 * dt * k2, tau)
         k4 = deriv(j + 2, y + dt * k3, tau)
         y = y + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    errstate.__exit__(None, None, None)
     out = SimpleNamespace(t=t[:last + 1], steps=last, completed=last == steps, dt=dt,
                           **{name: a[:last + 1] for name, a in log.items()})
     if limits is not None:
