@@ -173,7 +173,11 @@ def select_side(e1: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarra
     e1 is (..., n); a and b are (..., 3, n) rows of `SideBounds` (any leading batch axes
     that broadcast). Returns three (..., n) arrays for BLFController.virtual's kq, dkq, ddkq.
     """
-    s = np.where((e1 > 0.0)[..., None, :], b, a)
+    upper = e1 > 0.0
+    if upper.ndim == 1:  # one run: (n,) broadcasts against (3, n)
+        s = np.where(upper, b, a)
+        return s[0], s[1], s[2]
+    s = np.where(upper[..., None, :], b, a)
     return s[..., 0, :], s[..., 1, :], s[..., 2, :]
 
 

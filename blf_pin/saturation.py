@@ -32,7 +32,7 @@ import numpy as np
 
 def clip_torque(tau_cmd: np.ndarray, effort: np.ndarray) -> np.ndarray:
     """tau = clip(tau_cmd, -effort, effort) [N m], elementwise (effort inf: no limit)."""
-    return np.clip(tau_cmd, -effort, effort)
+    return np.minimum(np.maximum(tau_cmd, -effort), effort)  # np.clip costs 3x more per call
 
 
 def _matvec(M: np.ndarray, x: np.ndarray) -> np.ndarray:
