@@ -32,14 +32,23 @@ def dh(u: float) -> float:
     return ((1 + x) * math.log1p(-x) + x) / x
 
 
+def solve2(M, b):
+    """M^-1 b for a 2 x 2 M by Cramer's rule (np.linalg.solve costs 10 us a call here)."""
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    return np.array([M[1, 1] * b[0] - M[0, 1] * b[1], M[0, 0] * b[1] - M[1, 0] * b[0]]) / det
+
+
 class Sine:
     """offset + amplitude sin(w t + p) per joint, with two derivatives (plain Python)."""
 
     def __init__(self, offset, amplitude, w, p):
-        self.o, self.a, self.w, self.p = (list(np.broadcast_to(np.asarray(v, float), (2,))) for v in
-                                          (offset, amplitude, w, p))
+        self.o, self.a, self.w, self.p = (tuple(float(x) for x in np.broadcast_to(np.asarray(v, float), (2,)))
+                                          for v in (offset, amplitude, w, p))
+        self.constant = (list(self.o), [0.0, 0.0], [0.0, 0.0]) if not any(self.a) else None
 
     def __call__(self, t):
+        if self.constant is not None:
+            return self.constant
         v, d1, d2 = [], [], []
         for o, a, w, p in zip(self.o, self.a, self.w, self.p):
             s, c = math.sin(w * t + p), math.cos(w * t + p)
@@ -96,11 +105,11 @@ class AsymmetricLaw:
         xi = y[6:8] if self.K_xi is not None else None
         *_, tau_cmd, tau, M, C, G = self.control(t, q, dq, delta, xi)
         f = self.disturbance(t, q, dq, M, C)
-        ddq = np.linalg.solve(M, tau + f - C @ dq - G)
+        ddq = solve2(M, tau + f - C @ dq - G)
         ddelta = -self.kf * delta - self.kf * (tau - C @ dq - G + self.kf * (M @ dq))
         parts = [dq, ddq, ddelta]
         if self.K_xi is not None:
-            parts.append(-self.K_xi * xi + np.linalg.solve(M, tau - tau_cmd))
+            parts.append(-self.K_xi * xi + solve2(M, tau - tau_cmd))
         return np.concatenate(parts)
 
     def integrate(self, q0, dq0, t_eval, rtol=1e-10, atol=1e-12):

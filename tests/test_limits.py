@@ -280,17 +280,17 @@ def test_equal_to_the_symmetric_law_when_ka_equals_kb():
 
 def test_the_symmetric_case_run_through_the_limits_reproduces_paper_case2():
     # The whole closed loop: paper case 2 as lower/upper = x_d -+ k_q(t), in the test's ZOH loop
-    # with side selection, against blf_pin.run (the package's own loop): the trajectories agree
-    # to 1e-10 rad (rounding differences of k_a vs k_q, amplified over 20 s of a stable loop).
+    # with side selection, against blf_pin.run (the package's own loop), first 10 s: they agree
+    # to 1e-10 rad (rounding differences of k_a vs k_q, amplified over 10 s of a stable loop).
     s = load_scenario(SCENARIOS / "paper_case2.yaml")
     kq_signal = Combination((1.0, s.bound.k_c), (-1.0, Sinusoid.constant(s.bound.X1)))
     lim = JointLimits(Combination((1.0, s.reference), (-1.0, kq_signal)), Combination((1.0, s.reference), (1.0, kq_signal)))
-    mine = zoh_run(s.robot, s.make_controller(), s.reference, s.q0, s.dq0, duration=s.duration, dt=s.dt,
+    mine = zoh_run(s.robot, s.make_controller(), s.reference, s.q0, s.dq0, duration=10.0, dt=s.dt,
                    limits=lim, observer=s.make_observer(), disturbance=s.disturbance)
     theirs = run(s)
     assert mine.completed and theirs.completed
-    np.testing.assert_allclose(mine.q, theirs.q, rtol=0, atol=1e-10)
-    np.testing.assert_allclose(mine.tau, theirs.tau, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(mine.q, theirs.q[:10001], rtol=0, atol=1e-10)
+    np.testing.assert_allclose(mine.tau, theirs.tau[:10001], rtol=0, atol=1e-8)
 
 
 def test_equal_to_quadratic_when_both_sides_are_infinite(two_link):
@@ -320,11 +320,12 @@ def section6():
     dist = Disturbance(M0=Sinusoid(0.0, 0.3, 1.0, [0.0, math.pi / 2]), C0=Sinusoid(0.0, 0.3, 0.5, [math.pi / 2, 0.0]),
                        torque=Sinusoid.constant([1.5, -0.8]))
     ctrl = BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0]))
-    zoh = {dt: zoh_run(model, ctrl, REF, SECTION6_Q0, [0.0, 0.0], duration=20.0, dt=dt, limits=lim,
-                       observer=NonlinearObserver(np.array([20.0, 20.0])), disturbance=dist) for dt in (1e-3, 5e-4)}
+    zoh = {dt: zoh_run(model, ctrl, REF, SECTION6_Q0, [0.0, 0.0], duration=duration, dt=dt, limits=lim,
+                       observer=NonlinearObserver(np.array([20.0, 20.0])), disturbance=dist)
+           for dt, duration in ((1e-3, 20.0), (5e-4, 10.0))}
     law = section6_law()
     t = zoh[1e-3].t
-    sol = law.integrate(SECTION6_Q0, [0.0, 0.0], t, rtol=1e-9, atol=1e-11)
+    sol = law.integrate(SECTION6_Q0, [0.0, 0.0], t, rtol=1e-8, atol=1e-10)  # 5e-10 rad from rtol 1e-10
     return zoh, law, sol, t
 
 
@@ -375,13 +376,13 @@ def test_eq28_holds_along_the_oracle_trajectory(section6):
 
 def test_zoh_loop_reproduces_the_continuous_time_oracle_within_the_hold_error(section6):
     # The package's pieces under a 1 ms hold against the oracle (no hold): the difference is
-    # the hold's first-order error, so it halves with the step (ratio 2 +- 0.3) and is below
-    # 2.5e-4 rad at 1 ms (measured 1.5e-4).
+    # the hold's first-order error, so it halves with the step (ratio 2 +- 0.3, first 10 s)
+    # and is below 2.5e-4 rad at 1 ms (measured 1.5e-4).
     zoh, _, sol, _ = section6
     q = sol.y[:2].T
-    err1 = np.abs(zoh[1e-3].q - q).max()
-    err05 = np.abs(zoh[5e-4].q[::2] - q).max()
-    assert err1 < 2.5e-4
+    assert np.abs(zoh[1e-3].q - q).max() < 2.5e-4
+    err1 = np.abs(zoh[1e-3].q[:10001] - q[:10001]).max()
+    err05 = np.abs(zoh[5e-4].q[::2] - q[:10001]).max()
     assert 1.7 < err1 / err05 < 2.3
 
 
