@@ -105,6 +105,11 @@ class JointLimits:
     lower: Signal
     upper: Signal
 
+    def __post_init__(self) -> None:
+        n_lo, n_up = getattr(self.lower, "n", None), getattr(self.upper, "n", None)
+        if n_lo is not None and n_up is not None and n_lo != n_up:
+            raise ValueError(f"lower has {n_lo} joints and upper {n_up}")
+
     @classmethod
     def constant(cls, lower: Sequence[float] | np.ndarray, upper: Sequence[float] | np.ndarray) -> JointLimits:
         """Constant limits [rad] (-inf / +inf allowed)."""
@@ -149,8 +154,8 @@ class JointLimits:
         return SideBounds(a, b)
 
     def check(self, t: np.ndarray, reference: Samples, q0: np.ndarray) -> LimitViolation | None:
-        """The first violation of lower(0) < q(0) < upper(0) or of lower < x_d < upper on the
-        grid t (earliest time, then lowest joint), or None when feasible."""
+        """The first violation of lower < q(0) < upper at t[0] (the initial time) or of
+        lower < x_d < upper on the grid t (earliest time, then lowest joint), or None."""
         lo, up = self.sample_limits(t)
         q0 = np.asarray(q0, dtype=float)
         bad0 = ~((lo.value[0] < q0) & (q0 < up.value[0]))

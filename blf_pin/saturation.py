@@ -69,6 +69,11 @@ class AuxiliaryAntiWindup:
         self.xi = np.zeros(shape if shape is not None else self.K_xi.shape)
         self._active = False
 
+    @property
+    def active(self) -> bool:
+        """False until the first saturated step (xi = 0: correction and advance are no-ops)."""
+        return self._active
+
     def compensated_error(self, e2: np.ndarray) -> np.ndarray:
         """z = e2 - xi [rad/s]."""
         return e2 - self.xi

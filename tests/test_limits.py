@@ -426,3 +426,8 @@ def test_panda_near_its_urdf_limits_never_leaves_them():
     margin = np.minimum(r.q - r.lower, r.upper - r.q)
     assert margin.min() > 0.05
     assert np.all(_sign_changes(r.e1) >= 4)  # both sides' bounds were used on every joint
+
+
+def test_limits_of_different_lengths_are_refused():
+    with pytest.raises(ValueError, match="lower has 2 joints and upper 3"):
+        JointLimits(Sinusoid.constant([-1.0, -1.0]), Sinusoid.constant([1.0, 1.0, 1.0]))

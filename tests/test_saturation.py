@@ -61,6 +61,10 @@ def test_compensation_changes_nothing_while_nothing_saturates():
     for name in ("q", "dq", "tau", "tau_cmd", "fhat"):
         np.testing.assert_array_equal(getattr(comp, name), getattr(plain, name))
     assert np.all(comp.xi == 0.0)
+    aw = AuxiliaryAntiWindup(np.full(2, 20.0))
+    assert not aw.active
+    aw.advance(np.eye(2), np.array([0.0, -1.0]), 1e-3)
+    assert aw.active and aw.xi[1] < 0.0
 
 
 def _random_saturated_state(rng):
