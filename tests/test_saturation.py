@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from scipy.integrate import solve_ivp
 from zoh import zoh_run
 
 from blf_pin import BLFController, NonlinearObserver, RobotModel, Sinusoid, load_scenario
+from blf_pin.exceptions import BlfWarning
 from blf_pin.limits import JointLimits, select_side
 from blf_pin.saturation import AuxiliaryAntiWindup, clip_torque
 from blf_pin.signals import Disturbance
@@ -183,7 +185,9 @@ def test_the_package_compensation_reproduces_the_oracle_within_the_hold_error(sa
 
 # ---------------------------------------------------------------- the paper's case 3 at 15 N m
 def _case(case: int, effort, *, antiwindup=None, observer_gets_command=False, duration=10.0):
-    s = load_scenario(SCENARIOS / f"paper_case{case}.yaml")
+    with warnings.catch_warnings():  # case 3 warns of its K2 dt / lambda_min(M0) = 1.61 (known, < 2)
+        warnings.simplefilter("ignore", BlfWarning)
+        s = load_scenario(SCENARIOS / f"paper_case{case}.yaml")
     return zoh_run(s.robot, s.make_controller(), s.reference, s.q0, s.dq0, duration=duration, dt=s.dt, bound=s.bound,
                    observer=s.make_observer(), disturbance=s.disturbance,
                    effort=None if effort is None else np.full(2, float(effort)), antiwindup=antiwindup,
