@@ -23,9 +23,20 @@ from .simulate import Plant, run, simulate
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """`sweep` and `load_sweep` (blf_pin.study), imported on first use: `blf-pin run` does not load them."""
+    if name in ("sweep", "load_sweep"):
+        from . import study
+
+        return getattr(study, name)
+    raise AttributeError(f"module 'blf_pin' has no attribute {name!r}")
+
+
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
     "Disturbance", "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
     "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides",
-    "load_robot", "load_scenario", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate",
+    "load_robot", "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict",
+    "simulate", "sweep",
 ]
