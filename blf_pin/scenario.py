@@ -5,7 +5,7 @@ with types, defaults, units and docs, in the language of blf_pin/spec.py); the J
 and the README's key table are generated from that description. Here, one builder per
 section reads its keys through the description and turns them into a run's pieces, in
 order (robot, time grid, constraint, reference, bound, initial state, controller,
-observer, sampled-data check, disturbance, compare): each builder gets the shared `_Build`
+observer, sampled-data check, disturbance, plant, sensing, compare): each builder gets the shared `_Build`
 state and sets Scenario fields (`b.fields`), the resolved scenario's section
 (`b.resolved`), and warnings (`b.warn`). The feasibility of the run (Theorem 2 /
 Assumption 4) is checked on the simulation's time grid before anything runs. Every problem
@@ -46,8 +46,11 @@ from .barrier import BARRIERS, Barrier, make_barrier
 from .controller import BLFController
 from .exceptions import BlfWarning, ModelError, ScenarioError
 from .model import RobotModel, load_robot
+from .friction import Friction
+from .mismatch import Mismatch, Payload, plant_model
 from .observer import OBSERVERS, Observer
 from .overrides import apply_overrides
+from .plant import PinocchioPlant, Plant
 from .safe_yaml import read_yaml
 from .scenario_format import (
     COMPARE,
@@ -57,14 +60,17 @@ from .scenario_format import (
     FORMAT_VERSION,
     INITIAL,
     OBSERVER,
+    PLANT,
     ROBOT,
     SCENARIO,
+    SENSING,
 )
+from .sensing import Sensing
 from .signals import Bound, Disturbance, Sinusoid
 from .spec import NO_DEFAULT, Ctx
 from .text import show
 
-__all__ = ["FORMAT_VERSION", "Scenario", "apply_overrides", "dump_resolved", "load_scenario", "read_yaml",
+__all__ = ["FORMAT_VERSION", "PlantSpec", "Scenario", "SensingSpec", "apply_overrides", "dump_resolved", "load_scenario", "read_yaml",
            "sampled_data_ratio", "scenario_from_dict"]
 
 # |x_d - c| may exceed X1 by rounding only; |e1(0)| < k_q(0) is strict.
@@ -74,6 +80,29 @@ SAMPLED_DATA_LIMIT = 2.0
 SAMPLED_DATA_SAFE_FRACTION = 0.75
 # Memory a run may take for its log and its sampled signals [bytes].
 MAX_RUN_BYTES = 6e9
+# Explicit RK4 on q'' = -(s / m) q' is stable for dt s / m < 2.785; warn from 75 % of it.
+RK4_STIFF_LIMIT = 2.785
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """The scenario's plant: the engine, the arm it simulates (the robot itself unless the
+    `plant:` section changes it) and its friction."""
+
+    engine: str  # "pinocchio" or "mujoco"
+    model: RobotModel
+    friction: Friction | None = None
+    urdf_dynamics: bool = True  # MuJoCo applies the URDF's <dynamics>
+
+
+@dataclass(frozen=True)
+class SensingSpec:
+    """What the controller sees: Gaussian noise [rad], [rad/s] and a delay of whole steps."""
+
+    noise_q: np.ndarray
+    noise_dq: np.ndarray
+    delay_steps: int = 0
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -102,6 +131,8 @@ class Scenario:
     compare_barriers: tuple[str, ...]
     resolved: dict[str, Any]
     warnings: tuple[str, ...] = field(default=())
+    plant: PlantSpec | None = None  # None: the robot itself under the formula disturbance (Pinocchio)
+    sensing: SensingSpec | None = None  # None: the controller reads the true state
     raw: Mapping[str, Any] | None = field(default=None, repr=False, compare=False)
     base_dir: Path = field(default=Path("."), repr=False, compare=False)
     file: str = field(default="<scenario>", repr=False, compare=False)
@@ -121,6 +152,26 @@ class Scenario:
 
     def make_observer(self) -> Observer | None:
         return None if self.kf is None else OBSERVERS[self.observer_type](self.kf)
+
+    def make_plant(self) -> Plant:
+        """A new plant for one run: Pinocchio (robot or plant model, formula disturbance,
+        friction at every RK4 stage) or MuJoCo (the plant model, friction as its damping and
+        frictionloss)."""
+        spec = self.plant
+        if spec is None:
+            return PinocchioPlant(self.robot, self.dt, self.disturbance)
+        if spec.engine == "mujoco":
+            from .mujoco_plant import MujocoPlant
+
+            return MujocoPlant(spec.model, self.dt, friction=spec.friction, urdf_dynamics=spec.urdf_dynamics)
+        return PinocchioPlant(spec.model, self.dt, self.disturbance, extra_torque=spec.friction)
+
+    def make_sensing(self) -> Sensing | None:
+        """A new measurement stage for one run (None: the controller reads the true state)."""
+        s = self.sensing
+        if s is None:
+            return None
+        return Sensing(self.n, noise_q=s.noise_q, noise_dq=s.noise_dq, delay_steps=s.delay_steps, seed=s.seed)
 
     def replace(self, overrides: Mapping[str, Any] | None = None, /, **top_level: Any) -> Scenario:
         """A new scenario from this one's input with dotted keys changed, validated as a file:
@@ -413,6 +464,122 @@ def _disturbance(b: _Build) -> None:
     b.resolved["disturbance"] = {k: _sinusoid_dict(v) for k, v in parts.items()}
 
 
+_MODEL_KEYS = ("urdf", "example", "package_dirs", "locked_joints", "payload", "armature")
+
+
+def _plant(b: _Build) -> None:
+    """The plant: engine, arm (plant_model of the robot, another URDF or example) and friction."""
+    b.fields["plant"] = None  # the resolved scenario has no plant key either
+    if b.top.get("plant") is None:
+        return
+    p = b.section("plant")
+    get = lambda key, default=NO_DEFAULT: PLANT.get(b.ctx, "plant", p, key, default)  # noqa: E731
+    engine = get("engine")
+    resolved: dict[str, Any] = {"engine": engine}
+    if "urdf" in p and "example" in p:
+        raise b.ctx.error("plant", f"give at most one of urdf or example, got {show(p)}")
+    package_dirs = get("package_dirs")
+    dirs = [str((b.base_dir / d).resolve()) for d in package_dirs]
+    for d, full in zip(package_dirs, dirs):
+        if not Path(full).is_dir():
+            raise b.ctx.error("plant.package_dirs", f"folder not found: {show(d)} (resolved to {full})")
+    urdf = example = None
+    if "urdf" in p:
+        urdf = (b.base_dir / get("urdf")).resolve()
+        if not urdf.is_file():
+            raise b.ctx.error("plant.urdf", f"file not found: {show(p['urdf'])} (resolved to {urdf})")
+        resolved["urdf"] = str(urdf)
+    elif "example" in p:
+        example = resolved["example"] = get("example")
+    if dirs:
+        resolved["package_dirs"] = dirs
+    locked = get("locked_joints", default=None)
+    if locked is not None:
+        resolved["locked_joints"] = locked
+    scale = get("scale")["mass"]
+    if scale:
+        resolved["scale"] = {"mass": scale}
+    payload = get("payload", default=None)
+    payloads = [] if payload is None else [payload] if isinstance(payload, dict) else payload
+    if payloads:
+        resolved["payload"] = [{k: v for k, v in x.items()} for x in payloads]
+    armature = get("armature") if "armature" in p else None
+    if armature is not None:
+        resolved["armature"] = armature.tolist()
+    model = b.robot
+    if scale or any(p.get(k) is not None for k in _MODEL_KEYS):
+        try:
+            mismatch = Mismatch(mass_scale=scale, armature=armature,
+                                payloads=tuple(Payload(x["link"], x["mass"], tuple(x["com"]), tuple(x["inertia"]))
+                                               for x in payloads))
+            model = plant_model(b.robot, mismatch, urdf=urdf, example=example, package_dirs=dirs,
+                                locked_joints=locked)
+        except ModelError as error:
+            text = str(error)
+            key = next((f"plant.{k}" for k, word in (("scale.mass", "scale.mass"), ("payload", "payload"),
+                                                     ("locked_joints", "lock"), ("armature", "armature"))
+                        if word in text), "plant.urdf" if urdf else "plant.example" if example else "plant")
+            raise b.ctx.error(key, text) from None
+        b.warnings.extend(w for w in model.warnings if w not in b.robot.warnings)
+    friction = None
+    if p.get("friction") is not None:
+        fr = get("friction", default=None)
+        friction = Friction(fr["viscous"], fr["coulomb"], v_eps=fr["v_eps"], n=b.robot.n)
+        resolved["friction"] = {"viscous": friction.viscous.tolist(), "coulomb": friction.coulomb.tolist(),
+                                "v_eps": friction.v_eps}
+    urdf_dynamics = get("urdf_dynamics")
+    d = b.fields["disturbance"]
+    if engine == "mujoco":
+        resolved["urdf_dynamics"] = urdf_dynamics
+        given = [k for k in ("M0", "C0", "torque") if getattr(d, k) is not None]
+        if given:
+            raise b.ctx.error(f"disturbance.{given[0]}", "a formula disturbance cannot act on the MuJoCo plant "
+                                                         "(it would have to run inside MuJoCo's RK4 stages): remove "
+                                                         "disturbance, or use plant.engine: pinocchio")
+        from .mujoco_plant import MujocoPlant
+
+        try:  # compiled once here so that a missing extra or a URDF MuJoCo refuses fails before the run
+            MujocoPlant(model, b.fields["dt"], friction=friction, urdf_dynamics=urdf_dynamics)
+        except ModelError as error:
+            key = "plant.engine" if "not installed" in str(error) else "plant"
+            raise b.ctx.error(key, str(error)) from None
+    elif friction is not None:
+        _check_friction_step(b, model, friction)
+    b.fields["plant"] = PlantSpec(engine, model, friction, urdf_dynamics)
+    b.resolved["plant"] = resolved
+
+
+def _check_friction_step(b: _Build, model: RobotModel, friction: Friction) -> None:
+    """Warn when the tanh Coulomb slope c / v_eps makes explicit RK4 at dt nearly unstable."""
+    dt, lam = b.fields["dt"], float(np.linalg.eigvalsh(model.mass_matrix(b.fields["q0"]))[0])
+    ratio = dt * float(friction.max_slope.max()) / lam
+    if ratio > SAMPLED_DATA_SAFE_FRACTION * RK4_STIFF_LIMIT:
+        b.warn(f"plant.friction: the friction's slope at rest, viscous + coulomb / v_eps = "
+               f"{friction.max_slope.max():.4g} N m s/rad, gives dt slope / lambda_min(M) = {ratio:.3g} with "
+               f"lambda_min = {lam:.4g} kg m^2; the plant's RK4 diverges above {RK4_STIFF_LIMIT}: raise "
+               "plant.friction.v_eps or lower dt")
+
+
+def _sensing(b: _Build) -> None:
+    b.fields["sensing"] = None
+    if b.top.get("sensing") is None:
+        return
+    s = b.section("sensing")
+    get = lambda key: SENSING.get(b.ctx, "sensing", s, key)  # noqa: E731
+    noise, whole = get("noise"), {}
+    for key in ("delay_steps", "seed"):
+        value = get(key)
+        if value != int(value) or value > 2**62:
+            raise b.ctx.error(f"sensing.{key}", f"must be a whole number >= 0, got {show(s[key])}")
+        whole[key] = int(value)
+    steps = len(b.t) - 1
+    if whole["delay_steps"] > steps:
+        raise b.ctx.error("sensing.delay_steps", f"{whole['delay_steps']} steps is longer than the run "
+                                                 f"({steps} steps)")
+    b.fields["sensing"] = SensingSpec(noise["q"], noise["dq"], **whole)
+    b.resolved["sensing"] = {"noise": {"q": noise["q"].tolist(), "dq": noise["dq"].tolist()}, **whole}
+
+
 def _compare(b: _Build) -> None:
     c = b.section("compare")
     barriers = COMPARE.get(b.ctx, "compare", c, "barriers", default=list(BARRIERS))
@@ -422,7 +589,7 @@ def _compare(b: _Build) -> None:
 
 BUILDERS: tuple[Callable[[_Build], None], ...] = (
     _header, _robot, _time, _constraint, _reference, _bound, _initial, _controller, _observer, _sampled_data,
-    _disturbance, _compare,
+    _disturbance, _plant, _sensing, _compare,
 )
 
 

@@ -90,6 +90,56 @@ COMPARE = Section([
         "barriers `blf-pin compare` runs", default=Derived("every barrier")),
 ], "for `blf-pin compare`")
 
+PAYLOAD = Section([
+    Key("link", Text("a link name"), "the link it is fixed to (its frame)", required=True),
+    Key("mass", POSITIVE, "payload mass", "kg", required=True),
+    Key("com", ListOf(Number(), "[x, y, z] in m", length=3), "its centre of mass in the link's frame", "m",
+        default=[0.0, 0.0, 0.0]),
+    Key("inertia", ListOf(NONNEGATIVE, "[ixx, iyy, izz] in kg m^2", length=3),
+        "principal inertia about its centre (0: a point mass)", "kg m^2", default=[0.0, 0.0, 0.0]),
+], "a rigid body fixed to a link")
+
+FRICTION = Section([
+    Key("viscous", PerJoint(NONNEGATIVE), "b in tau_f = -(b dq + c tanh(dq / v_eps))", "N m s/rad", default=0.0),
+    Key("coulomb", PerJoint(NONNEGATIVE), "c, the Coulomb level (MuJoCo: frictionloss)", "N m", default=0.0),
+    Key("v_eps", POSITIVE, "smoothing velocity of the tanh (Pinocchio engine)", "rad/s", default=0.01),
+], "joint friction acting on the plant, opposing motion")
+
+PLANT = Section([
+    Key("engine", Choice(["pinocchio", "mujoco"], "engine"), "what integrates the plant: Pinocchio's RK4 of ABA "
+        "or MuJoCo's RK4 (extra blf-pin[mujoco])", default="pinocchio"),
+    Key("urdf", Text("a file path"), "the plant's URDF, relative to the scenario file",
+        default=Derived("the robot's")),
+    Key("example", Text("a robot name"), "the plant as an example-robot-data arm", default=Derived("the robot's")),
+    Key("package_dirs", ListOf(Text("a folder path"), "a list of folder paths"),
+        "folders that resolve the plant's package:// meshes", default=[]),
+    Key("locked_joints", Either(ListOf(Text("a joint name"), "a list of joint names"),
+                                MapOf(Number(), "a map name -> value"),
+                                what="a list of joint names or a map name -> value"),
+        "the plant's locked joints", "rad or m", default=Derived("the robot's")),
+    Key("scale", Section([Key("mass", MapOf(POSITIVE, "a map link -> factor > 0"),
+                              "per link: mass and rotational inertia scaled together", default={})],
+                         "per-link scale factors"), "the plant's links made heavier or lighter", default={}),
+    Key("payload", Either(PAYLOAD, ListOf(PAYLOAD, "a list of payloads"), what="a payload or a list of payloads"),
+        "rigid bodies fixed to links", default=Derived("none")),
+    Key("armature", PerJoint(NONNEGATIVE), "rotor inertia reflected to the joint, added to M(q)", "kg m^2",
+        default=0.0),
+    Key("friction", FRICTION, "joint friction", nullable=True, default=Derived("none")),
+    Key("urdf_dynamics", Bool(), "MuJoCo applies the URDF's <dynamics> damping and friction", default=True,
+        only_with=("engine", "mujoco")),
+], "the simulated arm when it is not the robot (the controller's nominal model): another URDF, heavier links, "
+   "payloads, rotor inertia, friction, another engine")
+
+SENSING = Section([
+    Key("noise", Section([
+        Key("q", PerJoint(NONNEGATIVE), "standard deviation of the position noise", "rad", default=0.0),
+        Key("dq", PerJoint(NONNEGATIVE), "standard deviation of the velocity noise", "rad/s", default=0.0),
+    ], "Gaussian measurement noise"), "what the controller's measurements add", default={}),
+    Key("delay_steps", Number(ge=0), "the controller sees the state of this many control periods ago",
+        "steps", default=0),
+    Key("seed", Number(ge=0), "seed of the noise (a run is reproducible for a seed)", default=0),
+], "what the controller sees of the plant's state (the bound is judged on the true state)")
+
 SCENARIO = Section([
     Key("version", Const(FORMAT_VERSION, f"this blf-pin reads scenario format {FORMAT_VERSION}"),
         "format version", default=FORMAT_VERSION),
@@ -107,6 +157,8 @@ SCENARIO = Section([
     Key("controller", CONTROLLER, "gains and barrier", required=True),
     Key("observer", OBSERVER, "disturbance observer", nullable=True, default=Derived("none")),
     Key("disturbance", DISTURBANCE, "disturbance", nullable=True, default=Derived("none")),
+    Key("plant", PLANT, "the simulated arm", nullable=True, default=Derived("the robot itself, Pinocchio")),
+    Key("sensing", SENSING, "measurement noise and delay", nullable=True, default=Derived("exact, undelayed")),
     Key("compare", COMPARE, "options of `blf-pin compare`", nullable=True, default={}),
 ], "A blf-pin scenario: robot, reference, constraint, gains, observer and disturbance of one run")
 

@@ -6,8 +6,13 @@ advances once per step. The plant (blf_pin.plant.Plant; blf_pin.plant.PinocchioP
 scenario) returns q'' at the start of the step and advances its state by dt. The logged f of a
 step is the plant's own disturbance when it runs on the controller's model and knows it
 (PinocchioPlant: the formula at t_k), else the lumped f = M0(q) q'' + C0 q' + G0 - tau of
-the nominal model. The plant also takes the last step (for that row's q'' and f); its
-state after it is not logged.
+the nominal model (at the true state). The plant also takes the last step (for that row's
+q'' and f); its state after it is not logged.
+
+With a measurement stage (blf_pin.sensing.Sensing: noise, delay) the controller reads
+(q_m,k, q'_m,k) = sensing.measure(q_k, q'_k); the log, the breach check and the callbacks
+keep the true state, and a step where the measured error leaves the bound while the true one
+is inside ends the run with a SimulationError (the barrier is not defined there).
 
 After each step the run stops if |e1_j| >= k_q,j (for a barrier that enforces the bound)
 or if a value is not finite; the result then holds every step up to and including it.
@@ -24,8 +29,9 @@ import numpy as np
 
 from .component import Controller
 from .exceptions import ConstraintBreach, Interrupted, ModelError, SimulationError
-from .plant import Plant, PinocchioPlant
+from .plant import Plant
 from .result import SimResult
+from .sensing import Sensing
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -43,6 +49,7 @@ def simulate(
     callbacks: Sequence[StepCallback] = (),
     stop_on_breach: bool = True,
     name: str = "",
+    sensing: Sensing | None = None,
 ) -> SimResult:
     """Run the closed loop from (q0, q'0) for `duration` [s] at the plant's step; every logged step.
 
@@ -51,7 +58,8 @@ def simulate(
     `stop_on_breach=False` records the first breach and carries on (for barriers that do not
     enforce the bound, such as the quadratic law); non-finite values always stop the run.
     Callbacks are called after every step as cb(step, t, q, x_d, e1, k_q) (the last three are
-    the controller's buffers: copy what you keep).
+    the controller's buffers: copy what you keep; e1 is the true error with `sensing`).
+    `sensing` is what the controller sees of the state (default: the true state).
     """
     dt = controller.dt
     if plant.dt != dt:
@@ -70,10 +78,15 @@ def simulate(
 
     plant.reset(q0, dq0)
     controller.reset(plant.q, plant.dq)
+    measure = None
+    if sensing is not None:
+        sensing.reset(plant.q, plant.dq)
+        measure = sensing.measure
     ctrl_step, plant_step = controller._step, plant.step  # the controller's step without input checks
-    last_f = _f_of_step(plant, controller)
+    last_f = _f_of_step(plant, controller, measure is not None)
     values = controller.last
     xd, e1, e2, kq, f_hat = values.xd, values.e1, values.e2, values.kq, values.f_hat
+    e1_seen = e1 if measure is None else np.full(controller.n, np.nan)  # the true e1 with sensing
     wall0 = time.perf_counter()
     last = -1
     try:
@@ -83,19 +96,22 @@ def simulate(
                 q, dq = plant.q, plant.dq
                 log_q[k] = q
                 log_dq[k] = dq
-                tau = ctrl_step(t, q, dq)
+                tau = ctrl_step(t, q, dq) if measure is None else ctrl_step(t, *measure(q, dq))
                 log_qd[k] = xd
                 log_kq[k] = kq
                 log_e2[k] = e2
                 log_tau[k] = tau
                 log_fhat[k] = f_hat
-                log_f[k] = last_f(plant_step(t, tau), tau)
+                log_f[k] = last_f(plant_step(t, tau), tau, q, dq)
                 last = k
+                if measure is not None:
+                    np.subtract(q, xd, e1_seen)
                 for cb_ in callbacks:
-                    cb_(k, t, log_q[k], xd, e1, kq)
+                    cb_(k, t, log_q[k], xd, e1_seen, kq)
 
-                if not controller._u2max < 1.0:  # a breach, or a non-finite state
-                    ratio = np.abs(e1) / kq
+                u2 = controller._u2max if measure is None else _true_u2(controller, e1_seen, t, k)
+                if not u2 < 1.0:  # a breach, or a non-finite state
+                    ratio = np.abs(e1_seen) / kq
                     if np.isfinite(ratio).all():
                         jb = int(np.argmax(ratio))
                         breach = ConstraintBreach(t=t, step=k, joint=res.joint_names[jb],
@@ -124,17 +140,41 @@ def simulate(
     return res
 
 
-def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """f of the step just taken, from (q'' at its start, tau): see the module docstring."""
+FOfStep = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _f_of_step(plant: Plant, controller: Controller, measured: bool = False) -> FOfStep:
+    """f of the step just taken, from (q'' at its start, tau, the true q and q' there): see the
+    module docstring. `measured`: the controller saw another state (its terms do not serve)."""
     exact = getattr(plant, "disturbance_torque", None)
     if exact is not None and getattr(plant, "model", None) is controller.model:
-        return lambda ddq, tau: exact(controller.terms.M)
+        if measured:
+            return lambda ddq, tau, q, dq: exact()
+        return lambda ddq, tau, q, dq: exact(controller.terms.M)
+    if measured:
+        rnea = controller.model.inverse_dynamics  # M0 q'' + C0 q' + G0 at the true state
+        return lambda ddq, tau, q, dq: rnea(q, dq, ddq) - tau
 
-    def lumped(ddq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        terms = controller.terms  # the nominal model at the state the controller saw
+    def lumped(ddq: np.ndarray, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        terms = controller.terms  # the nominal model at the state the controller saw (the true one)
         return np.dot(terms.M, ddq) + terms.nle - tau
 
     return lumped
+
+
+def _true_u2(controller: Controller, e1: np.ndarray, t: float, k: int) -> float:
+    """max_j (e1_j / k_q,j)^2 of the true error; a SimulationError when the controller's
+    measured error has left the bound (its u2max >= 1) while the true one is inside."""
+    kq = controller.last.kq
+    u2 = float(np.max(np.square(e1 / kq)))
+    if u2 < 1.0 and not controller._u2max < 1.0:
+        seen = controller.last.e1
+        j = int(np.argmax(np.abs(seen) / kq))
+        raise SimulationError(
+            f"at t = {t:.6g} s (step {k}) the measured error of joint {controller.joint_names[j]} left the bound "
+            f"(|e1| = {abs(seen[j]):.6g} >= k_q = {kq[j]:.6g} as measured, {abs(e1[j]):.6g} true): the barrier "
+            "is not defined there; the sensing noise or delay is too large for this bound", t=t, step=k)
+    return u2
 
 
 def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:
@@ -161,9 +201,10 @@ def run(
     barrier: str | None = None,
     stop_on_breach: bool = True,
 ) -> SimResult:
-    """Simulate a loaded scenario (optionally under another barrier) on the Pinocchio plant."""
+    """Simulate a loaded scenario (optionally under another barrier) on its plant
+    (scenario.make_plant: Pinocchio or MuJoCo), through its sensing stage if it has one."""
     return simulate(
-        PinocchioPlant(scenario.robot, scenario.dt, scenario.disturbance),
+        scenario.make_plant(),
         Controller.from_scenario(scenario, barrier),
         q0=scenario.q0,
         dq0=scenario.dq0,
@@ -171,4 +212,5 @@ def run(
         callbacks=callbacks,
         stop_on_breach=stop_on_breach,
         name=scenario.name,
+        sensing=scenario.make_sensing(),
     )
