@@ -469,7 +469,7 @@ _MODEL_KEYS = ("urdf", "example", "package_dirs", "locked_joints", "payload", "a
 
 def _plant(b: _Build) -> None:
     """The plant: engine, arm (plant_model of the robot, another URDF or example) and friction."""
-    b.fields["plant"] = None  # the resolved scenario has no plant key either
+    b.fields["plant"] = b.resolved["plant"] = None
     if b.top.get("plant") is None:
         return
     p = b.section("plant")
@@ -561,7 +561,7 @@ def _check_friction_step(b: _Build, model: RobotModel, friction: Friction) -> No
 
 
 def _sensing(b: _Build) -> None:
-    b.fields["sensing"] = None
+    b.fields["sensing"] = b.resolved["sensing"] = None
     if b.top.get("sensing") is None:
         return
     s = b.section("sensing")

@@ -115,7 +115,7 @@ def simulate(
                     if np.isfinite(ratio).all():
                         jb = int(np.argmax(ratio))
                         breach = ConstraintBreach(t=t, step=k, joint=res.joint_names[jb],
-                                                  e1=float(e1[jb]), k_q=float(kq[jb]))
+                                                  e1=float(e1_seen[jb]), k_q=float(kq[jb]))
                         if enforce:
                             raise breach
                         if res.first_breach is None:
