@@ -282,7 +282,7 @@ def _robot(b: _Build) -> None:
     gravity = get("gravity", default=None)
     locked = get("locked_joints")
     if "urdf" in r:
-        urdf = (b.base_dir / get("urdf")).resolve()
+        urdf = (b.base_dir / get("urdf", default=None)).resolve()
         if not urdf.is_file():
             raise b.ctx.error("robot.urdf", f"file not found: {show(r['urdf'])} (resolved to {urdf})")
         source: dict[str, Any] = {"urdf": str(urdf)}
@@ -485,12 +485,12 @@ def _plant(b: _Build) -> None:
             raise b.ctx.error("plant.package_dirs", f"folder not found: {show(d)} (resolved to {full})")
     urdf = example = None
     if "urdf" in p:
-        urdf = (b.base_dir / get("urdf")).resolve()
+        urdf = (b.base_dir / get("urdf", default=None)).resolve()
         if not urdf.is_file():
             raise b.ctx.error("plant.urdf", f"file not found: {show(p['urdf'])} (resolved to {urdf})")
         resolved["urdf"] = str(urdf)
     elif "example" in p:
-        example = resolved["example"] = get("example")
+        example = resolved["example"] = get("example", default=None)
     if dirs:
         resolved["package_dirs"] = dirs
     locked = get("locked_joints", default=None)
@@ -576,8 +576,33 @@ def _sensing(b: _Build) -> None:
     if whole["delay_steps"] > steps:
         raise b.ctx.error("sensing.delay_steps", f"{whole['delay_steps']} steps is longer than the run "
                                                  f"({steps} steps)")
+    if whole["delay_steps"]:
+        _check_delay(b, whole["delay_steps"])
     b.fields["sensing"] = SensingSpec(noise["q"], noise["dq"], **whole)
     b.resolved["sensing"] = {"noise": {"q": noise["q"].tolist(), "dq": noise["dq"].tolist()}, **whole}
+
+
+def delayed_sampled_data_limit(delay_steps: int) -> float:
+    """The largest eigenvalue of dt M0^-1 K2 for which e2[k+1] = e2[k] - dt M0^-1 K2 e2[k-d]
+    is stable: z^(d+1) - z^d + rho = 0 has its roots inside the unit circle for
+    rho < 2 sin(pi / (2 (2d + 1))): 2 (no delay), 1 (d = 1), 0.618 (d = 2), 0.445 (d = 3)."""
+    return 2.0 * math.sin(math.pi / (2 * (2 * delay_steps + 1)))
+
+
+def _check_delay(b: _Build, delay: int) -> None:
+    """Warn when the measurement delay makes the zero-order-hold velocity loop near divergence."""
+    q0, K2, dt = b.fields["q0"], b.fields["K2"], b.fields["dt"]
+    rho = sampled_data_ratio(b.robot, q0, K2, dt)[0]
+    limit = delayed_sampled_data_limit(delay)
+    safe = SAMPLED_DATA_SAFE_FRACTION * limit
+    if rho > safe:
+        per_w = sampled_data_ratio(b.robot, q0, 1.0 / _inverse_diagonal(b.robot, q0), dt)[0]
+        w = _round_down(0.9 * safe / per_w)
+        b.warn(f"sensing.delay_steps = {delay}: with the state measured {delay} steps late the zero-order-hold "
+               f"velocity error evolves as e2[k+1] = e2[k] - dt M0^-1 K2 e2[k-{delay}], which diverges when the "
+               f"largest eigenvalue of dt M0^-1 K2 exceeds 2 sin(pi / {2 * (2 * delay + 1)}) = {limit:.3g}; it is "
+               f"{rho:.3g} at q0 with controller.K2 = {K2.tolist()}: use K2: {{scale_by_inertia: {w:g}}}, lower "
+               "K2 or lower the delay")
 
 
 def _compare(b: _Build) -> None:
