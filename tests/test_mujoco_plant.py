@@ -224,31 +224,9 @@ def _without_disturbance(name: str, duration: float | None = None):
     return scenario_from_dict(data, base_dir=SCENARIOS, file=name)
 
 
-def closed_loop(scenario, plant):
-    """The scenario's law, observer and signals driving `plant` (Plant protocol), as simulate() does."""
-    robot, dt = scenario.robot, scenario.dt
-    steps = int(round(scenario.duration / dt))
-    t = np.arange(steps + 1) * dt
-    ref = scenario.reference.sample(t)
-    kq, dkq, ddkq = scenario.bound.sample_kq(t)
-    ctrl, observer = scenario.make_controller(), scenario.make_observer()
-    need_C = getattr(observer, "needs_coriolis", False)
-    plant.reset(scenario.q0, scenario.dq0)
-    if observer is not None:
-        observer.reset(robot.dynamics_terms(plant.q, plant.dq, need_C), plant.dq)
-    Q, dQ = np.empty((steps + 1, robot.n)), np.empty((steps + 1, robot.n))
-    for k in range(steps + 1):
-        q, dq = plant.q.copy(), plant.dq.copy()
-        Q[k], dQ[k] = q, dq
-        terms = robot.dynamics_terms(q, dq, need_C)
-        v = ctrl.virtual(q, dq, ref.value[k], ref.d1[k], ref.d2[k], kq[k], dkq[k], ddkq[k])
-        f_hat = observer.estimate(terms, dq) if observer is not None else np.zeros(robot.n)
-        tau = ctrl.torque_from_terms(terms.M, terms.nle, v, f_hat)
-        if k < steps:
-            if observer is not None:
-                observer.advance(tau, dt)
-            plant.step(k * dt, tau)
-    return Q, dQ
+def on_mujoco(scenario, **plant):
+    """The same scenario with MuJoCo as its plant engine (plant: {engine: mujoco, ...})."""
+    return scenario.replace({"plant": {"engine": "mujoco", **plant}})
 
 
 @pytest.fixture(scope="module")
@@ -274,20 +252,21 @@ def test_case2_each_step_of_run_is_mujocos_step(case2_free):
 
 
 def test_case2_closed_loop_on_mujoco_is_run(case2_free):
-    """Paper case 2 (disturbance off) closed on MuJoCo for 20 s reproduces `run` on Pinocchio.
+    """Paper case 2 (disturbance off) run for 20 s through `blf_pin.run` with plant: {engine:
+    mujoco} reproduces `run` on Pinocchio.
 
     Measured: max |q diff| 2.8e-17 rad, |q' diff| 4.3e-16 rad/s (the loop contracts: rounding
     does not accumulate). The bounds are 1e-12 and 1e-11; a link 2 only 0.01 % heavier in
     MuJoCo already moves q by 8.4e-7 rad (checked below over 5 s), so the test would see
     any modelling difference."""
     scenario, res = case2_free
-    Q, dQ = closed_loop(scenario, MujocoPlant(scenario.robot, scenario.dt))
-    assert np.abs(Q - res.q).max() < 1e-12
-    assert np.abs(dQ - res.dq).max() < 1e-11
-    heavier = plant_model(scenario.robot, Mismatch(mass_scale={"link2": 1.0001}))
+    muj = run(on_mujoco(scenario))
+    assert muj.failure is None and muj.steps == res.steps
+    assert np.abs(muj.q - res.q).max() < 1e-12
+    assert np.abs(muj.dq - res.dq).max() < 1e-11
     short = _without_disturbance("paper_case2.yaml", duration=5.0)
-    Q, _ = closed_loop(short, MujocoPlant(heavier, short.dt))
-    assert np.abs(Q - res.q[:len(Q)]).max() > 1e-8
+    heavier = run(on_mujoco(short, scale={"mass": {"link2": 1.0001}}))
+    assert np.abs(heavier.q - res.q[:heavier.steps]).max() > 1e-8
 
 
 def test_case2_open_loop_replay_agrees_until_instability_amplifies_rounding(case2_free):
@@ -306,10 +285,14 @@ def test_case2_open_loop_replay_agrees_until_instability_amplifies_rounding(case
 
 
 def test_panda_closed_loop_on_mujoco_is_run():
-    """The Panda scenario (disturbance off, 3 s) on MuJoCo, the URDF's joint damping ignored:
-    measured max |q diff| 4.4e-16 rad, |q' diff| 2.1e-15 rad/s; bounds 1e-12 and 1e-11."""
+    """The Panda scenario (disturbance off, 3 s) through `run` on MuJoCo, the URDF's joint damping
+    ignored (plant.urdf_dynamics: false): measured max |q diff| 4.4e-16 rad, |q' diff| 2.1e-15
+    rad/s; bounds 1e-12 and 1e-11. With the damping (0.003 N m s/rad) MuJoCo's arm is another
+    arm: the difference is then far above the bound."""
     scenario = _without_disturbance("panda_tracking.yaml", duration=3.0)
     res = run(scenario)
-    Q, dQ = closed_loop(scenario, MujocoPlant(scenario.robot, scenario.dt, urdf_dynamics=False))
-    assert np.abs(Q - res.q).max() < 1e-12
-    assert np.abs(dQ - res.dq).max() < 1e-11
+    muj = run(on_mujoco(scenario, urdf_dynamics=False))
+    assert np.abs(muj.q - res.q).max() < 1e-12
+    assert np.abs(muj.dq - res.dq).max() < 1e-11
+    damped = run(on_mujoco(scenario))
+    assert np.abs(damped.q - res.q).max() > 1e-9
