@@ -4,7 +4,7 @@
 
 Paper case 2 with the disturbance removed (20 s) and the Panda scenario likewise (5 s):
 `blf_pin.run` (Pinocchio ABA + the package's RK4) against MuJoCo's RK4 at the same 1 ms,
-(a) closed loop: the scenario's controller drives the MuJoCo plant;
+(a) closed loop: `blf_pin.run` of the scenario with plant: {engine: mujoco};
 (b) open loop: the torques logged by `run` are replayed on MuJoCo from the same state;
 (c) one step: from each logged state, one MuJoCo step under the logged torque;
 (d) sensitivity: the closed loop (a) on a MuJoCo arm whose link 2 is 0.01 % heavier.
@@ -24,7 +24,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from blf_pin import run  # noqa: E402
-from blf_pin.mismatch import Mismatch, plant_model  # noqa: E402
 from blf_pin.mujoco_plant import MujocoPlant  # noqa: E402
 from blf_pin.scenario import scenario_from_dict  # noqa: E402
 
@@ -39,31 +38,10 @@ def without_disturbance(name: str, duration: float | None = None):
     return scenario_from_dict(data, base_dir=ROOT / "scenarios", file=name)
 
 
-def closed_loop(scenario, plant):
-    """The scenario's law, observer and signals driving `plant` (Plant protocol)."""
-    robot, dt = scenario.robot, scenario.dt
-    steps = int(round(scenario.duration / dt))
-    t = np.arange(steps + 1) * dt
-    ref = scenario.reference.sample(t)
-    kq, dkq, ddkq = scenario.bound.sample_kq(t)
-    ctrl, observer = scenario.make_controller(), scenario.make_observer()
-    need_C = getattr(observer, "needs_coriolis", False)
-    plant.reset(scenario.q0, scenario.dq0)
-    if observer is not None:
-        observer.reset(robot.dynamics_terms(plant.q, plant.dq, need_C), plant.dq)
-    Q, dQ = np.empty((steps + 1, robot.n)), np.empty((steps + 1, robot.n))
-    for k in range(steps + 1):
-        q, dq = plant.q.copy(), plant.dq.copy()
-        Q[k], dQ[k] = q, dq
-        terms = robot.dynamics_terms(q, dq, need_C)
-        v = ctrl.virtual(q, dq, ref.value[k], ref.d1[k], ref.d2[k], kq[k], dkq[k], ddkq[k])
-        f_hat = observer.estimate(terms, dq) if observer is not None else np.zeros(robot.n)
-        tau = ctrl.torque_from_terms(terms.M, terms.nle, v, f_hat)
-        if k < steps:
-            if observer is not None:
-                observer.advance(tau, dt)
-            plant.step(k * dt, tau)
-    return Q, dQ
+def closed_loop(scenario, **plant):
+    """`blf_pin.run` of the scenario with MuJoCo as its plant engine (plant: {engine: mujoco, ...})."""
+    res = run(scenario.replace({"plant": {"engine": "mujoco", **plant}}))
+    return res.q, res.dq
 
 
 def open_loop(plant, res):
@@ -95,18 +73,17 @@ def main() -> int:
     res2 = run(case2)
     mj2 = MujocoPlant(case2.robot, case2.dt)
     curves = {}
-    Q, dQ = closed_loop(case2, mj2)
+    Q, dQ = closed_loop(case2)
     curves["case 2, closed loop"] = (res2.t, Q - res2.q, dQ - res2.dq)
     Q, dQ = open_loop(mj2, res2)
     curves["case 2, logged torques replayed open loop"] = (res2.t, Q - res2.q, dQ - res2.dq)
     step_err = one_step(mj2, res2)
-    heavy = MujocoPlant(plant_model(case2.robot, Mismatch(mass_scale={"link2": 1.0001})), case2.dt)
-    Q, dQ = closed_loop(case2, heavy)
+    Q, dQ = closed_loop(case2, scale={"mass": {"link2": 1.0001}})
     curves["case 2, closed loop, MuJoCo's link 2 0.01 % heavier"] = (res2.t, Q - res2.q, dQ - res2.dq)
 
     panda = without_disturbance("panda_tracking.yaml", duration=5.0)
     resp = run(panda)
-    Q, dQ = closed_loop(panda, MujocoPlant(panda.robot, panda.dt, urdf_dynamics=False))
+    Q, dQ = closed_loop(panda, urdf_dynamics=False)
     curves["Panda, closed loop (URDF damping off)"] = (resp.t, Q - resp.q, dQ - resp.dq)
 
     dv = "max|Δq'| rad/s"
