@@ -45,9 +45,9 @@ import yaml
 from .barrier import BARRIERS, Barrier, make_barrier
 from .controller import BLFController
 from .exceptions import BlfWarning, ModelError, ScenarioError
-from .model import RobotModel, load_robot
 from .friction import Friction
 from .mismatch import Mismatch, Payload, plant_model
+from .model import RobotModel, load_robot
 from .observer import OBSERVERS, Observer
 from .overrides import apply_overrides
 from .plant import PinocchioPlant, Plant
@@ -70,8 +70,8 @@ from .signals import Bound, Disturbance, Sinusoid
 from .spec import NO_DEFAULT, Ctx
 from .text import show
 
-__all__ = ["FORMAT_VERSION", "PlantSpec", "Scenario", "SensingSpec", "apply_overrides", "dump_resolved", "load_scenario", "read_yaml",
-           "sampled_data_ratio", "scenario_from_dict"]
+__all__ = ["FORMAT_VERSION", "PlantSpec", "Scenario", "SensingSpec", "apply_overrides", "dump_resolved",
+           "load_scenario", "read_yaml", "sampled_data_ratio", "scenario_from_dict"]
 
 # |x_d - c| may exceed X1 by rounding only; |e1(0)| < k_q(0) is strict.
 _ASSUMPTION4_TOL = 1e-12
