@@ -6,20 +6,26 @@
     blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
-written), 2 bad input (one line on stderr naming file, key and value).
+written), 2 bad input (one line on stderr naming file, key and value, nothing written),
+130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM (handled as Ctrl-C: what was computed is
+written). Every message to stderr is one line.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
-from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError
+from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError, printable
+from .interrupts import Terminated, deferred, handle_signals, last_signal
 
-EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
 
 class _Parser(argparse.ArgumentParser):
@@ -105,14 +111,36 @@ def metrics_table(metrics: dict) -> str:
                      for r in rows)
 
 
-def _make_folder(option: str, folder: Path) -> None:
-    """Create an output folder before the run, so that an unwritable place costs no simulation."""
-    if folder.exists() and not folder.is_dir():
-        raise ScenarioError(f"{option} {folder}: exists and is not a folder")
+def _check_record(record: Path, out: Path) -> Path | None:
+    """Check the --record path before the run. Returns its path relative to `out` when it lies
+    inside the output folder (it is then written with the run's files, as one set)."""
+    from .output import check_output_file
+
+    shown = f"--record {printable(os.fspath(record))}"
+    if record.suffix.lower() not in (".html", ".htm"):
+        raise ScenarioError(f"{shown}: the replay is an HTML file; name it *.html")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        if record.is_dir():
+            raise ScenarioError(f"{shown}: is a folder; give the replay's file name")
+        target, folder = record.resolve(), out.resolve()
     except OSError as error:
-        raise ScenarioError(f"{option} {folder}: cannot create the folder: {error.strerror}") from None
+        raise ScenarioError(f"{shown}: cannot use this path: {error.strerror or error}") from None
+    if target == folder:
+        raise ScenarioError(f"{shown}: is the --out folder")
+    if folder in target.parents:
+        return target.relative_to(folder)
+    check_output_file(record, "--record")
+    return None
+
+
+def _save_replay(recorder, path: Path) -> Path:
+    """The replay, written under a temporary name beside `path` and renamed to it."""
+    from .output import private_folder
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with private_folder(path.parent, path.name) as tmp:
+        os.replace(recorder.save(tmp / path.name), path)
+    return path
 
 
 def _load(path: Path):
@@ -120,7 +148,7 @@ def _load(path: Path):
 
     scenario = load_scenario(path)
     for w in scenario.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(f"warning: {printable(w)}", file=sys.stderr)
     return scenario
 
 
@@ -132,8 +160,13 @@ def _cmd_check(args) -> int:
     return EXIT_OK
 
 
+def _interrupt_code(error: BaseException | None = None) -> int:
+    terminated = isinstance(error, Terminated) or (error is None and last_signal() == signal.SIGTERM)
+    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+
+
 def _cmd_run(args) -> int:
-    from .output import write_run
+    from .output import Staging, check_output_folder, write_run_data, write_run_figures
     from .scenario import dump_resolved
     from .simulate import run
 
@@ -143,8 +176,9 @@ def _cmd_run(args) -> int:
                         ("--keep-open", args.keep_open)):
         if given and not args.view:
             raise ScenarioError(f"{flag} needs --view")
-    if args.record is not None and args.record.suffix.lower() not in (".html", ".htm"):
-        raise ScenarioError(f"--record {args.record}: the replay is an HTML file; name it *.html")
+    # every output path is checked before the run: a bad one costs no simulation
+    record_in_out = _check_record(args.record, out) if args.record is not None else None
+    check_output_folder(out, "--out")
     callbacks: list = []
     viewer = recorder = None
     if args.view or args.record is not None:
@@ -161,76 +195,128 @@ def _cmd_run(args) -> int:
                                 keep_open=args.keep_open, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
-    _make_folder("--out", out)
-    if args.record is not None:
-        _make_folder("--record", args.record.parent)
     print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
           f"{s.n} joints", flush=True)
     result = run(s, callbacks=callbacks)
-    if recorder is not None:
-        print(f"replay: {recorder.save(args.record)} ({recorder.frames} frames)")
-    metrics = result.metrics()
-    metrics["scenario_file"] = str(args.scenario)
-    written = write_run(result, metrics, dump_resolved(s), out, plots=not args.no_plots, observer=s.kf is not None)
+    stopped: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM while the files were written
+    with Staging(out, option="--out") as stage:
+        with deferred(raise_at_end=False) as held:  # the data files are written whole, Ctrl-C or not
+            metrics = result.metrics()
+            metrics["scenario_file"] = str(args.scenario)
+            write_run_data(result, metrics, dump_resolved(s), stage.path)
+        stage.complete = True  # from here on the set is kept whatever happens
+        stopped = held.interrupt()
+        try:
+            if stopped is None and recorder is not None and record_in_out is not None:
+                _save_replay(recorder, stage.path / record_in_out)
+            if stopped is None and not args.no_plots:
+                write_run_figures(result, stage.path, observer=s.kf is not None)
+        except KeyboardInterrupt as error:
+            stopped = error
+    if recorder is not None and record_in_out is None and stopped is None:
+        print(f"replay: {_save_replay(recorder, args.record)} ({recorder.frames} frames)")
     status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
     rtf = metrics["realtime_factor"]
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
-          f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {status}")
+          f"({metrics['us_per_step'] or 0:.3g} us/step, {rtf or 0:.3g}x real time), {status}")
     print(metrics_table(metrics))
-    print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    names = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    print(f"wrote {out}/ ({', '.join(n for n in names if not n.startswith('.'))})")
+    if stopped is not None:
+        print(f"blf-pin: interrupted while writing the files; {out}/ holds the data files of all "
+              f"{result.steps} steps and the figures drawn before", file=sys.stderr)
+        return _interrupt_code(stopped)
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
         viewer.wait()
     if isinstance(result.failure, Interrupted):
-        print(f"blf-pin: {result.failure}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        code = _interrupt_code()
+        by = " by SIGTERM" if code == EXIT_TERMINATED else ""
+        print(f"blf-pin: {printable(str(result.failure))}{by}; {out}/ holds every step up to then", file=sys.stderr)
+        return code
     if result.failure is not None:
-        print(f"blf-pin: run failed: {result.failure}", file=sys.stderr)
+        print(f"blf-pin: run failed: {printable(str(result.failure))}", file=sys.stderr)
         return EXIT_RUN_FAILED
     return EXIT_OK
 
 
 def _cmd_compare(args) -> int:
     from .compare import notes, parse_barriers, run_comparison, text_table, write_comparison
+    from .output import Staging, check_output_folder
 
     barriers = parse_barriers(args.barriers) if args.barriers is not None else None
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
-    _make_folder("--out", out)
-    c = run_comparison(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs)
-    written = write_comparison(c, out, plots=not args.no_plots)
+    check_output_folder(out, "--out")
+    finished: list[str] = []
+
+    def done(barrier: str, result) -> None:
+        finished.append(barrier)
+        print(f"{s.name}: {barrier}: {result.steps} of {result.planned_steps} steps", flush=True)
+
+    try:
+        # the whole folder is one set: the runs that finished are kept if the comparison is stopped
+        with Staging(out, option="--out") as stage:
+            c = run_comparison(s, barriers, out=stage.path, plots=not args.no_plots, workers=args.jobs,
+                               on_done=done)
+            stage.complete = True
+            written = write_comparison(c, stage.path, plots=not args.no_plots)
+    except KeyboardInterrupt as error:
+        code = _interrupt_code(error)
+        kept = f"kept the runs that finished ({', '.join(finished)}) in {out}/" if finished else \
+            "no run had finished"
+        print(f"blf-pin: {'terminated by SIGTERM' if code == EXIT_TERMINATED else 'interrupted'}; {kept}",
+              file=sys.stderr)
+        return code
     print(f"{s.name}: {len(c.barriers)} barriers, same k1, K2, observer and disturbance")
     print(text_table(c))
     for line in notes(c)[3:]:
         print(line)
     print(f"wrote {out}/ ({', '.join(p.name for p in written)}; {', '.join(b + '/' for b in c.barriers)})")
-    for b in c.failed:
-        print(f"blf-pin: run failed: {b}: {c.result(b).failure}", file=sys.stderr)
+    if c.failed:  # one line, whatever the number of failed runs
+        by_message: dict[str, list[str]] = {}
+        for b in c.failed:
+            by_message.setdefault(str(c.result(b).failure), []).append(b)
+        failures = "; ".join(f"{', '.join(bs)}: {message}" for message, bs in by_message.items())
+        print(f"blf-pin: run failed: {printable(failures)}", file=sys.stderr)
     return EXIT_RUN_FAILED if c.failed else EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare}[args.command](args)
-    except (ScenarioError, ModelError) as error:
-        print(f"blf-pin: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SimulationError as error:
-        print(f"blf-pin: run failed: {error}", file=sys.stderr)
-        return EXIT_RUN_FAILED
-    except BlfError as error:
-        print(f"blf-pin: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("blf-pin: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
-        sys.stderr.close()
-        return EXIT_OK
-    except OSError as error:  # e.g. the disk filled up while writing the files
-        print(f"blf-pin: error: cannot write {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
-        return EXIT_RUN_FAILED
+    """The command line; returns the exit code. SIGTERM is handled as Ctrl-C (exit 143)."""
+    with handle_signals(), warnings.catch_warnings():
+        # numerical noise (overflow in a diverging run) is not for the user: the run's own
+        # message says what happened
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            args = _parser().parse_args(argv)
+            return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare}[args.command](args)
+        except (ScenarioError, ModelError) as error:
+            _error(f"error: {error}")
+            return EXIT_BAD_INPUT
+        except SimulationError as error:
+            _error(f"run failed: {error}")
+            return EXIT_RUN_FAILED
+        except BlfError as error:
+            _error(f"error: {error}")
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt as error:
+            code = _interrupt_code(error)
+            _error("terminated by SIGTERM" if code == EXIT_TERMINATED else "interrupted")
+            return code
+        except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
+            sys.stderr.close()
+            return EXIT_OK
+        except MemoryError:
+            _error("error: out of memory")
+            return EXIT_RUN_FAILED
+        except OSError as error:  # e.g. the disk filled up while writing the files
+            _error(f"error: cannot write {error.filename or ''}: {error.strerror or error}")
+            return EXIT_RUN_FAILED
+
+
+def _error(message: str) -> None:
+    print(f"blf-pin: {printable(message)}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

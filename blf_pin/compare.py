@@ -29,12 +29,15 @@ joints: max of maxima, times and margins; rms over all joints; sum of the effort
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import ctypes
 import io
 import math
 import os
-from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+import signal
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,7 +45,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .barrier import BARRIERS
-from .exceptions import ConstraintBreach, ScenarioError
+from .exceptions import (ConstraintBreach, InputTypeError, Interrupted, ModelError, ScenarioError, SimulationError,
+                         printable)
 from .result import SimResult
 
 if TYPE_CHECKING:
@@ -198,9 +202,78 @@ def _run_loaded(scenario: Scenario, task: _Task) -> SimResult:
     from .simulate import run
 
     result = run(scenario, barrier=task.barrier, stop_on_breach=True)
+    if isinstance(result.failure, Interrupted):  # Ctrl-C: stop the comparison; this run is dropped
+        raise KeyboardInterrupt
     if task.out is not None:
         write_barrier_run(scenario, result, task.barrier, Path(task.out), plots=task.plots, transient=task.transient)
     return result
+
+
+def _worker_init(parent: int) -> None:
+    """In each worker process: Ctrl-C is the parent's to handle (the terminal sends it to the
+    whole process group), SIGTERM ends the worker at once (the parent sends it to stop the
+    work), and the worker dies with its parent, even one killed by SIGKILL (Linux)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    with contextlib.suppress(AttributeError, OSError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the worker processes now (SIGTERM, then SIGKILL)."""
+    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
+    if terminate is not None:
+        pool.shutdown(wait=False, cancel_futures=True)
+        terminate()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # before shutdown() forgets them
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(OSError, ValueError):
+            p.terminate()
+    for p in processes:
+        with contextlib.suppress(OSError, ValueError, AssertionError):
+            p.join(1.0)
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+
+
+def _worker_failure(scenario: Scenario, task: _Task, error: BaseException) -> SimResult:
+    """The result of a barrier whose worker failed for a reason other than the run itself
+    (killed, out of memory, a bug): no step, and the failure in one line."""
+    text = str(error).strip().splitlines()
+    detail = f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
+    result = SimResult.allocate(scenario.name, scenario.joint_names, np.zeros(0), scenario.dt)
+    result.planned_steps = int(round(scenario.duration / scenario.dt)) + 1
+    result.failure = SimulationError(f"the worker process of barrier {task.barrier} failed ({printable(detail)})",
+                                     t=0.0, step=0)
+    return result
+
+
+def _run_parallel(scenario: Scenario, tasks: list[_Task], workers: int,
+                  on_done: Callable[[str, SimResult], None] | None) -> list[SimResult]:
+    results: list[SimResult | None] = [None] * len(tasks)
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
+    try:
+        futures = {pool.submit(_run_task, task): i for i, task in enumerate(tasks)}
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                results[i] = future.result()
+            except (ScenarioError, ModelError):  # e.g. the scenario file changed: bad input
+                raise
+            except Exception as error:  # noqa: BLE001 - a worker that died or failed: one line, not a traceback
+                results[i] = _worker_failure(scenario, tasks[i], error)
+            if on_done is not None:
+                on_done(tasks[i].barrier, results[i])  # type: ignore[arg-type]
+    except BaseException:
+        _stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+    return results  # type: ignore[return-value]
 
 
 def write_barrier_run(scenario: Scenario, result: SimResult, barrier: str, out: Path, *, plots: bool,
@@ -248,19 +321,35 @@ class Comparison:
 
 
 def run_comparison(scenario: Scenario, barriers: Sequence[str] | None = None, *, out: Path | None = None,
-                   plots: bool = True, workers: int | None = None, transient: float = TRANSIENT) -> Comparison:
+                   plots: bool = True, workers: int | None = None, transient: float = TRANSIENT,
+                   on_done: Callable[[str, SimResult], None] | None = None) -> Comparison:
     """Run `scenario` under each barrier (default: its `compare.barriers`).
 
     With a scenario loaded from a file and more than one worker, each barrier runs in its own
     process (workers default to min(len(barriers), os.cpu_count())); otherwise in this one.
     With `out`, each run writes its own files to out/<barrier>/ (see write_barrier_run).
+    `on_done(barrier, result)` is called as each run finishes. A run that fails in its worker
+    for another reason than its values (the process was killed, ...) is a failed result with
+    no step. Ctrl-C or SIGTERM cancels the runs not started, ends the workers at once and
+    raises KeyboardInterrupt; the folders of the runs that finished stay in `out`.
     """
+    from .scenario import Scenario as _Scenario
+
+    if not isinstance(scenario, _Scenario):
+        raise InputTypeError(f"expected a Scenario (blf_pin.load_scenario), got {type(scenario).__name__}",
+                             key="run_comparison")
+    if barriers is not None and (isinstance(barriers, str) or not isinstance(barriers, Sequence)):
+        raise InputTypeError(f"expected a list of barrier names, got {printable(repr(barriers))[:80]}",
+                             key="barriers")
     names = tuple(barriers) if barriers is not None else tuple(scenario.compare_barriers)
     for name in names:
-        if name not in BARRIERS:
-            raise ScenarioError(f"unknown barrier {name!r}; known: {', '.join(BARRIERS)}", key="barriers")
+        if not isinstance(name, str) or name not in BARRIERS:
+            raise ScenarioError(f"unknown barrier {printable(repr(name))[:80]}; known: {', '.join(BARRIERS)}",
+                                key="barriers")
     if len(set(names)) != len(names) or not names:
         raise ScenarioError(f"expected distinct barrier names, got {list(names)}", key="barriers")
+    if workers is not None and not (isinstance(workers, int) and not isinstance(workers, bool) and workers >= 1):
+        raise ScenarioError(f"expected a positive number of worker processes, got {workers!r}", key="workers")
     if workers is None:
         workers = min(len(names), os.cpu_count() or 1)
     tasks = [_Task(str(scenario.path) if scenario.path is not None else "", b,
@@ -268,10 +357,14 @@ def run_comparison(scenario: Scenario, barriers: Sequence[str] | None = None, *,
     if workers > 1 and scenario.path is not None and len(names) > 1:
         if out is not None and plots:
             from . import plots as _  # noqa: F401 (imported once here, inherited by forked workers)
-        with ProcessPoolExecutor(max_workers=min(workers, len(names))) as pool:
-            results = tuple(pool.map(_run_task, tasks))
+        results = tuple(_run_parallel(scenario, tasks, min(workers, len(names)), on_done))
     else:
-        results = tuple(_run_loaded(scenario, task) for task in tasks)
+        done = []
+        for task in tasks:
+            done.append(_run_loaded(scenario, task))
+            if on_done is not None:
+                on_done(task.barrier, done[-1])
+        results = tuple(done)
     return Comparison(scenario.name, names, results, transient)
 
 
@@ -378,9 +471,11 @@ def _csv_value(x: Any) -> str:
 
 
 def write_comparison(c: Comparison, out: Path, *, plots: bool = True) -> list[Path]:
-    """comparison.csv, comparison.md and (with plots) the overlaid figures, in `out`."""
-    from .output import write_text
+    """comparison.csv, comparison.md and (with plots) the overlaid figures, in `out` (each file
+    written under a unique temporary name and renamed into place)."""
+    from .output import private_folder, write_text
 
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "comparison.csv", out / "comparison.md"]
     write_text(csv_text(c), written[0])
@@ -388,5 +483,8 @@ def write_comparison(c: Comparison, out: Path, *, plots: bool = True) -> list[Pa
     if plots:
         from .plots import plot_comparison
 
-        written += plot_comparison(dict(zip(c.barriers, c.results, strict=True)), out, title=c.scenario)
+        with private_folder(out, "figures") as tmp, np.errstate(all="ignore"):
+            for path in plot_comparison(dict(zip(c.barriers, c.results, strict=True)), tmp, title=c.scenario):
+                os.replace(path, out / path.name)
+                written.append(out / path.name)
     return written

@@ -1,8 +1,10 @@
 """Exceptions of blf-pin: one base class, one subclass per kind of failure.
 
-The command line maps them to exit codes (DESIGN.md section 4): `ScenarioError` and
-`ModelError` are the user's input (exit 2), `ConstraintBreach` and `SimulationError` are a
-run that failed (exit 1). Nothing in the package prints; messages are one line.
+Each is also the matching builtin, so that callers can catch either: bad input is a
+`ValueError` (`ScenarioError`, `ModelError`; `InputTypeError`, an input of the wrong type, is
+also a `TypeError`), a run that failed is a `RuntimeError` (`SimulationError` and its
+subclasses). The command line maps them to exit codes (DESIGN.md section 4): bad input is
+exit 2, a failed run exit 1. Nothing in the package prints; messages are one line.
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ def _restore(cls: type[BlfError], args: tuple, state: dict) -> BlfError:
     return error
 
 
-class ScenarioError(BlfError):
-    """A scenario file or value is invalid: the message names file, key and value."""
+class ScenarioError(BlfError, ValueError):
+    """Invalid input: a scenario file or value, a command-line option or an argument of the
+    Python API. The message names where (file, key or argument) and the value."""
 
     def __init__(self, message: str, *, file: str | None = None, key: str | None = None):
         self.file = file
@@ -35,11 +38,15 @@ class ScenarioError(BlfError):
         super().__init__(f"{where}: {message}" if where else message)
 
 
-class ModelError(BlfError):
+class InputTypeError(ScenarioError, TypeError):
+    """An input of the wrong type (e.g. `run(None)`, a gain given as text)."""
+
+
+class ModelError(BlfError, ValueError):
     """A robot model cannot be built or used (missing URDF, unsupported joint, ...)."""
 
 
-class SimulationError(BlfError):
+class SimulationError(BlfError, RuntimeError):
     """A run stopped early: a state or torque stopped being finite."""
 
     def __init__(self, message: str, *, t: float, step: int):
@@ -64,4 +71,11 @@ class ConstraintBreach(SimulationError):
 
 
 class Interrupted(SimulationError):
-    """The user stopped the run (Ctrl-C); the result holds every step up to then."""
+    """The user stopped the run (Ctrl-C, SIGTERM); the result holds every step up to then."""
+
+
+def printable(text: str) -> str:
+    """`text` on one line: newlines and other control characters escaped as in Python strings."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)

@@ -108,7 +108,8 @@ class SimResult:
             if self.effort is not None:
                 effort = float(self.effort[j])
                 item["effort"] = effort if np.isfinite(effort) else None
-                item["max_abs_tau_over_effort"] = item["max_abs_tau"] / effort if np.isfinite(effort) else None
+                peak = item["max_abs_tau"]  # None when no torque of the run was finite
+                item["max_abs_tau_over_effort"] = peak / effort if np.isfinite(effort) and peak is not None else None
             joints.append(item)
         breach = self.breach
         return {
@@ -148,4 +149,7 @@ def _max(x: np.ndarray) -> float | None:
 
 def _rms(x: np.ndarray) -> float | None:
     x = x[np.isfinite(x)] if x.size else x  # a run stopped by a breach may end on a non-finite row
-    return float(np.sqrt(np.mean(x * x))) if x.size else None
+    if not x.size:
+        return None
+    with np.errstate(over="ignore"):  # values near 1e200 (a diverging run): the rms is inf
+        return float(np.sqrt(np.mean(x * x)))
