@@ -273,4 +273,10 @@ BARRIERS: dict[str, type[Barrier]] = {cls.name: cls for cls in (ImprovedLog, Log
 
 def make_barrier(name: str) -> Barrier:
     """The barrier registered under `name` (one of BARRIERS)."""
-    return BARRIERS[name]()
+    cls = BARRIERS.get(name) if isinstance(name, str) else None
+    if cls is None:
+        from .exceptions import InputTypeError, ScenarioError
+
+        error = ScenarioError if isinstance(name, str) else InputTypeError
+        raise error(f"unknown barrier {repr(name)[:60]}; known: {', '.join(BARRIERS)}", key="barrier")
+    return cls()

@@ -19,6 +19,8 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from .barrier import Barrier, ImprovedLog
+from .checks import per_joint
+from .exceptions import InputTypeError
 
 
 class InverseDynamics(Protocol):
@@ -41,10 +43,7 @@ class BLFController:
     """One controller for every case: a barrier object and two diagonal gains."""
 
     def __init__(self, k1: np.ndarray, K2: np.ndarray, barrier: Barrier | None = None) -> None:
-        self.k1 = np.asarray(k1, dtype=float)
-        self.K2 = np.asarray(K2, dtype=float)
-        if self.k1.shape != self.K2.shape or self.k1.ndim != 1:
-            raise ValueError(f"k1 {self.k1.shape} and K2 {self.K2.shape} must be vectors of one length")
+        self.k1, self.K2 = _check_gains(k1, K2, barrier)
         self.barrier = barrier if barrier is not None else ImprovedLog()
 
     def virtual(
@@ -89,3 +88,13 @@ class BLFController:
     def lyapunov_rate(self, v: VirtualControl) -> np.ndarray:
         """dV1/dt per joint as eq. 28 states it: -k1 phi e1 + phi e2."""
         return -self.k1 * v.phi * v.e1 + v.phi * v.e2
+
+
+def _check_gains(k1, K2, barrier) -> tuple[np.ndarray, np.ndarray]:
+    """BLFController's arguments: k1 and K2 finite, > 0, one per joint; barrier a Barrier."""
+    k1 = per_joint(k1, "BLFController.k1")
+    K2 = per_joint(K2, "BLFController.K2", n=k1.size)
+    if barrier is not None and not isinstance(barrier, Barrier):
+        raise InputTypeError(f"expected a Barrier (e.g. blf_pin.make_barrier('improved_log')), got "
+                             f"{type(barrier).__name__}", key="BLFController.barrier")
+    return k1, K2

@@ -9,7 +9,12 @@ or prismatic), so that q and q' have the same length n.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+import math
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -17,7 +22,12 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ModelError
+from .exceptions import InputTypeError, ModelError, ScenarioError, printable
+
+
+# What Pinocchio raises for arguments it cannot take: Boost.Python's ArgumentError (a
+# TypeError) for a wrong type, ValueError (or RuntimeError) for a wrong size.
+_REFUSED = (TypeError, ValueError, RuntimeError)
 
 
 class DynamicsTerms(NamedTuple):
@@ -85,6 +95,21 @@ class RobotModel:
         M = pin.crba(model, self.data, q)
         self._mirror = not np.array_equal(M, M.T)
         self._lower = np.tril_indices(self.n, -1)
+        for q_check in (pin.neutral(model), q):
+            self._check_mass_matrix(q_check)
+
+    def _check_mass_matrix(self, q: np.ndarray) -> None:
+        """M0(q) must be finite and positive definite: every joint moves some mass or inertia."""
+        M = self._crba(q)
+        finite = bool(np.isfinite(M).all())
+        lam, vectors = np.linalg.eigh(M) if finite else (np.array([math.nan]), np.eye(self.n))
+        if finite and lam[0] > 1e-12 * max(lam[-1], 0.0):
+            return
+        joint = self.joints[int(np.argmax(np.abs(vectors[:, 0])))].name
+        where = f"at q = {np.round(q, 6).tolist()}"
+        raise ModelError(f"{self.source or self.model.name}: the mass matrix M0 is not positive definite {where} "
+                         f"(smallest eigenvalue {lam[0]:.3g} kg m^2): joint '{printable(joint)}' moves no mass or "
+                         "inertia; check the masses and inertias of the links it carries")
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -105,24 +130,36 @@ class RobotModel:
         dirs = [str(p) for p in package_dirs]
         source = read_urdf(path, dirs)
         path = source.path
-        try:
-            model = pin.buildModelFromXML(source.xml)
-        except (RuntimeError, ValueError) as error:
-            first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-            raise ModelError(f"{path}: Pinocchio cannot build this URDF: {first}") from None
+        shown = printable(str(path))
+        _check_lock(lock, shown)
+        with _stderr_captured() as printed:  # urdfdom and Pinocchio print their errors on fd 2
+            try:
+                model = pin.buildModelFromXML(source.xml)
+            except (RuntimeError, ValueError) as error:
+                model = error
+        if isinstance(model, BaseException):
+            detail = next((line.removeprefix("Error:").strip() for line in printed if line.startswith("Error:")),
+                          None) or _first_line(model)
+            raise ModelError(f"{shown}: Pinocchio cannot build this URDF: {printable(detail)}")
         model.name = model.name or path.stem
         geometry = []
         for kind in (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION):
-            try:  # geometry only serves the viewer; missing meshes were reported by read_urdf
-                geometry.append(pin.buildGeomFromUrdfString(model, source.xml, kind, package_dirs=dirs))
-            except (RuntimeError, ValueError):
-                geometry.append(None)
+            with _stderr_captured():
+                try:  # geometry only serves the viewer; missing meshes were reported by read_urdf
+                    geometry.append(pin.buildGeomFromUrdfString(model, source.xml, kind, package_dirs=dirs))
+                except (RuntimeError, ValueError):
+                    geometry.append(None)
         visual, collision = geometry
         if lock:
-            model, visual, collision = _reduce(model, visual, collision, lock, str(path))
+            model, visual, collision = _reduce(model, visual, collision, lock, shown)
+        for joint, leader in source.mimic.items():
+            if model.existJointName(joint):  # not locked
+                raise ModelError(f"{shown}: joint '{printable(joint)}' mimics joint '{printable(leader)}': blf-pin "
+                                 "does not support mimic joints (it would move them independently): lock it in the "
+                                 "scenario's robot section, or remove its <mimic>")
         if gravity is not None:
             model.gravity.linear = np.asarray(gravity, dtype=float)
-        robot = cls(model, visual, collision, source=str(path), package_dirs=dirs,
+        robot = cls(model, visual, collision, source=shown, package_dirs=dirs,
                     joint_types=source.joint_types)
         robot.warnings = source.warnings
         return robot
@@ -165,9 +202,31 @@ class RobotModel:
         return np.array(pin.neutral(self.model))
 
     # ----------------------------------------------------------------- dynamics
+    # Each method calls Pinocchio with the arguments as given (no cost in the hot loop); only
+    # when Pinocchio refuses them (Boost.Python's ArgumentError, a size check) are they
+    # converted and checked, to be called again or refused with InputTypeError/ScenarioError
+    # naming the argument and its shape.
+    def _checked(self, method: str, **arrays) -> tuple[np.ndarray, ...]:
+        out = []
+        for name, value in arrays.items():
+            key = f"RobotModel.{method}: {name}"
+            try:
+                if value is None or isinstance(value, (str, bytes)):
+                    raise TypeError
+                a = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise InputTypeError(f"expected {self.n} numbers, got {printable(repr(value))[:60]}", key=key) from None
+            if a.shape != (self.n,):
+                raise ScenarioError(f"expected shape ({self.n},) (one value per joint), got {a.shape}", key=key)
+            out.append(np.ascontiguousarray(a))
+        return tuple(out)
+
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M0(q) [kg m^2], symmetric, an array of its own."""
-        return np.array(self._crba(q))
+        try:
+            return np.array(self._crba(q))
+        except _REFUSED:
+            return np.array(self._crba(*self._checked("mass_matrix", q=q)))
 
     def _crba(self, q: np.ndarray) -> np.ndarray:
         """CRBA, with the lower triangle mirrored where this Pinocchio build leaves it unfilled."""
@@ -184,36 +243,62 @@ class RobotModel:
         was: C0 needs its own call.) Without `coriolis`, C is None.
         """
         m, d = self.model, self.data
-        M = self._crba(q)
-        nle = pin.nonLinearEffects(m, d, q, dq)
+        try:
+            M = self._crba(q)
+            nle = pin.nonLinearEffects(m, d, q, dq)
+        except _REFUSED:
+            q, dq = self._checked("dynamics_terms", q=q, dq=dq)
+            M = self._crba(q)
+            nle = pin.nonLinearEffects(m, d, q, dq)
         C = pin.computeCoriolisMatrix(m, d, q, dq) if coriolis else None
         return DynamicsTerms(M, nle, C)
 
     def coriolis_matrix(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """C0(q, q') [N m s] with M0' - 2 C0 skew-symmetric (Pinocchio's factorisation)."""
-        return pin.computeCoriolisMatrix(self.model, self.data, q, dq)
+        try:
+            return pin.computeCoriolisMatrix(self.model, self.data, q, dq)
+        except _REFUSED:
+            return pin.computeCoriolisMatrix(self.model, self.data, *self._checked("coriolis_matrix", q=q, dq=dq))
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """G0(q) [N m]."""
-        return pin.computeGeneralizedGravity(self.model, self.data, q)
+        try:
+            return pin.computeGeneralizedGravity(self.model, self.data, q)
+        except _REFUSED:
+            return pin.computeGeneralizedGravity(self.model, self.data, *self._checked("gravity_torque", q=q))
 
     def nonlinear_effects(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """C0(q, q') q' + G0(q) [N m]."""
-        return pin.nonLinearEffects(self.model, self.data, q, dq)
+        try:
+            return pin.nonLinearEffects(self.model, self.data, q, dq)
+        except _REFUSED:
+            return pin.nonLinearEffects(self.model, self.data, *self._checked("nonlinear_effects", q=q, dq=dq))
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """RNEA: M0(q) q'' + C0(q, q') q' + G0(q) [N m]."""
-        return pin.rnea(self.model, self.data, q, dq, ddq)
+        try:
+            return pin.rnea(self.model, self.data, q, dq, ddq)
+        except _REFUSED:
+            return pin.rnea(self.model, self.data, *self._checked("inverse_dynamics", q=q, dq=dq, ddq=ddq))
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ABA: q'' = M0(q)^-1 (tau - C0(q, q') q' - G0(q)) [rad/s^2]."""
-        return pin.aba(self.model, self.data, q, dq, tau)
+        try:
+            return pin.aba(self.model, self.data, q, dq, tau)
+        except _REFUSED:
+            return pin.aba(self.model, self.data, *self._checked("forward_dynamics", q=q, dq=dq, tau=tau))
 
     def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Generalised momentum M0(q) q' [N m s]."""
-        return pin.rnea(self.model, self.data, q, self._zero, dq) - pin.computeGeneralizedGravity(
-            self.model, self.data, q
-        )
+        try:
+            return pin.rnea(self.model, self.data, q, self._zero, dq) - pin.computeGeneralizedGravity(
+                self.model, self.data, q
+            )
+        except _REFUSED:
+            q, dq = self._checked("momentum", q=q, dq=dq)
+            return pin.rnea(self.model, self.data, q, self._zero, dq) - pin.computeGeneralizedGravity(
+                self.model, self.data, q
+            )
 
     # ---- viewer support (pinocchio.visualize) ----
     # Used by blf_pin.viewer only. pinocchio.visualize (and through it meshcat) is imported
@@ -289,13 +374,63 @@ class RobotModel:
         pin.updateGeometryPlacements(self.model, data, self.visual_model, geometry_data, q)
         return np.array([m.translation for m in geometry_data.oMg]).reshape(-1, 3)
 
+def _first_line(error: BaseException) -> str:
+    text = str(error).strip()
+    return text.splitlines()[0] if text else type(error).__name__
+
+
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[list[str]]:
+    """File descriptor 2 goes to a temporary file inside the block (C++ libraries print their
+    errors there, beside blf-pin's one line); its lines are in the yielded list afterwards."""
+    lines: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):  # no fd 2 to redirect
+        yield lines
+        return
+    try:
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield lines
+            finally:
+                os.dup2(saved, 2)
+                tmp.seek(0)
+                lines.extend(tmp.read(1 << 16).decode("utf-8", "replace").splitlines())
+    finally:
+        os.close(saved)
+
+
+def _check_lock(lock, source: str) -> None:
+    """locked_joints: a list of distinct names, or a map name -> finite value."""
+    if lock is None:
+        return
+    if isinstance(lock, (str, bytes)) or not isinstance(lock, (Sequence, Mapping)):
+        raise InputTypeError(f"expected a list of joint names or a map name -> value, got {type(lock).__name__}",
+                             key="locked_joints")
+    names = list(lock)
+    for name in names:
+        if not isinstance(name, str):
+            raise InputTypeError(f"joint names are text, got {printable(repr(name))[:60]}", key="locked_joints")
+        if names.count(name) > 1:
+            raise ModelError(f"{source}: locked joint {printable(repr(name))} is given twice")
+        if isinstance(lock, Mapping):
+            value = lock[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ModelError(f"{source}: locked joint {printable(repr(name))}: the value must be a finite "
+                                 f"number, got {printable(repr(value))[:60]}")
+
+
 def _reduce(model, visual, collision, lock, source):
     """buildReducedModel with the named joints locked at neutral or at the given values."""
     names = list(lock)
     unknown = [name for name in names if not model.existJointName(name)]
     if unknown:
         valid = [model.names[j] for j in range(1, model.njoints)]
-        raise ModelError(f"{source}: locked joint {unknown[0]!r} does not exist; joints are: {', '.join(valid)}")
+        raise ModelError(f"{source}: locked joint {printable(repr(unknown[0]))} does not exist; joints are: "
+                         f"{printable(', '.join(valid))}")
     q_ref = pin.neutral(model)
     ids = []
     for name in names:

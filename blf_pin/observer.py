@@ -11,6 +11,8 @@ from typing import Protocol
 
 import numpy as np
 
+from .checks import per_joint
+
 
 class Terms(Protocol):
     """M0, C0 q' + G0 and C0 at one state (blf_pin.model.DynamicsTerms)."""
@@ -43,7 +45,7 @@ class NonlinearObserver:
     """
 
     def __init__(self, kf: np.ndarray) -> None:
-        self.kf = np.asarray(kf, dtype=float)
+        self.kf = _check_kf(kf, "NonlinearObserver.kf")
         self.delta = np.zeros_like(self.kf)
         self._w_base = np.zeros_like(self.kf)  # kf M0 q' - C0 q' - G0 at the last estimate
         self._dt = -1.0
@@ -79,7 +81,7 @@ class MomentumObserver:
     needs_coriolis = True  # the simulator then passes C0 in the terms
 
     def __init__(self, kf: np.ndarray) -> None:
-        self.kf = np.asarray(kf, dtype=float)
+        self.kf = _check_kf(kf, "MomentumObserver.kf")
         self._p0 = np.zeros_like(self.kf)
         self._integral = np.zeros_like(self.kf)
         self._rate = np.zeros_like(self.kf)  # C0^T q' - G0 + r at the last estimate
@@ -103,3 +105,8 @@ OBSERVERS: dict[str, type[NonlinearObserver] | type[MomentumObserver]] = {
     "nonlinear": NonlinearObserver,
     "momentum": MomentumObserver,
 }
+
+
+def _check_kf(kf, key: str) -> np.ndarray:
+    """The observer gain: finite, > 0, one per joint [1/s]."""
+    return per_joint(kf, key)

@@ -17,6 +17,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .checks import per_joint, show
+from .exceptions import InputTypeError, ScenarioError
+
 
 class Samples(NamedTuple):
     """A signal and its first two derivatives on a time grid, each of shape (len(t), n)."""
@@ -39,20 +42,7 @@ class Sinusoid:
     phase: np.ndarray
 
     def __post_init__(self) -> None:
-        arrays = [np.atleast_1d(np.asarray(a, dtype=float)) for a in
-                  (self.offset, self.amplitude, self.frequency, self.phase)]
-        n = max(a.size for a in arrays)
-        for field, a in zip(("offset", "amplitude", "frequency", "phase"), arrays):
-            if a.size not in (1, n) or a.ndim != 1:
-                raise ValueError(f"{field} has shape {a.shape}, expected ({n},) or a scalar")
-            a = np.broadcast_to(a, (n,)).copy()
-            a.setflags(write=False)
-            object.__setattr__(self, field, a)
-        if not (np.all(np.isfinite(self.amplitude)) and np.all(np.isfinite(self.frequency))
-                and np.all(np.isfinite(self.phase))):
-            raise ValueError("amplitude, frequency and phase must be finite")
-        if np.any(np.isnan(self.offset)):
-            raise ValueError("offset must not be NaN")
+        _check_sinusoid(self)
 
     @classmethod
     def constant(cls, value: np.ndarray | float, n: int | None = None) -> Sinusoid:
@@ -93,6 +83,9 @@ class Bound:
     X1: np.ndarray  # [rad], X1 >= |x_d(t) - center|
     center: np.ndarray  # [rad]
 
+    def __post_init__(self) -> None:
+        _check_bound(self)
+
     def sample_kq(self, t: np.ndarray):
         """k_q, k_q', k_q'' on the grid t, each (len(t), n)."""
         kc = self.k_c.sample(t)
@@ -110,5 +103,45 @@ class Disturbance:
     def __post_init__(self) -> None:
         for name in ("M0", "C0", "torque"):
             s = getattr(self, name)
+            if s is not None and not isinstance(s, Sinusoid):
+                raise InputTypeError(f"expected a Sinusoid or None, got {type(s).__name__}", key=f"Disturbance.{name}")
             if s is not None and s.is_zero:
                 object.__setattr__(self, name, None)
+
+
+# ---------------------------------------------------------------------- checks
+_FIELDS = ("offset", "amplitude", "frequency", "phase")
+
+
+def _check_sinusoid(s: Sinusoid) -> None:
+    """Every field a scalar or a vector of one length n; amplitude, frequency and phase finite,
+    offset not NaN (it may be infinite: unconstrained). Stores read-only float vectors."""
+    arrays = []
+    for name in _FIELDS:
+        value = getattr(s, name)
+        try:
+            if value is None or isinstance(value, (str, bytes, dict)):
+                raise TypeError
+            arrays.append(np.atleast_1d(np.asarray(value, dtype=float)))
+        except (TypeError, ValueError):
+            raise InputTypeError(f"expected numbers, got {show(value)}", key=f"Sinusoid.{name}") from None
+    n = max(a.size for a in arrays)
+    for name, a in zip(_FIELDS, arrays):
+        if a.size not in (1, n) or a.ndim != 1:
+            raise ScenarioError(f"has shape {a.shape}, expected ({n},) or a scalar", key=f"Sinusoid.{name}")
+        bad = np.isnan(a) if name == "offset" else ~np.isfinite(a)
+        if bad.any():
+            raise ScenarioError(f"must be {'not NaN' if name == 'offset' else 'finite'}, got {float(a[int(np.argmax(bad))])!r}",
+                                key=f"Sinusoid.{name}")
+        a = np.broadcast_to(a, (n,)).copy()
+        a.setflags(write=False)
+        object.__setattr__(s, name, a)
+
+
+def _check_bound(b: Bound) -> None:
+    """k_c a Sinusoid; X1 (>= 0) and center finite, a scalar or one per joint of k_c."""
+    if not isinstance(b.k_c, Sinusoid):
+        raise InputTypeError(f"expected a Sinusoid, got {type(b.k_c).__name__}", key="Bound.k_c")
+    n = b.k_c.n
+    object.__setattr__(b, "X1", per_joint(b.X1, "Bound.X1", n=n, positive=False, nonnegative=True, scalar_ok=True))
+    object.__setattr__(b, "center", per_joint(b.center, "Bound.center", n=n, positive=False, scalar_ok=True))

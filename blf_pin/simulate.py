@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .controller import BLFController
-from .exceptions import ConstraintBreach, Interrupted, SimulationError
+from .checks import number, per_joint
+from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ScenarioError, SimulationError
 from .observer import Observer
 from .result import SimResult
 from .signals import Bound, Disturbance, Sinusoid
@@ -69,6 +70,7 @@ def simulate(
     `stop_on_breach=False` records the first breach and carries on (for barriers that do not
     enforce the bound, such as the quadratic law); non-finite values always stop the run.
     """
+    _check_run_args(plant, controller, reference, bound, duration, dt, observer, callbacks)
     model = plant.model
     n = model.n
     steps = int(round(duration / dt))
@@ -227,6 +229,7 @@ def run(
     stop_on_breach: bool = True,
 ) -> SimResult:
     """Simulate a loaded scenario (optionally under another barrier)."""
+    _check_scenario(scenario)
     plant = Plant(scenario.robot, scenario.q0, scenario.dq0, scenario.disturbance)
     return simulate(
         plant,
@@ -240,3 +243,57 @@ def run(
         stop_on_breach=stop_on_breach,
         name=scenario.name,
     )
+
+
+# ---------------------------------------------------------------------- argument checks
+_MAX_STEPS = 10**10  # beyond any memory: a run logs 9 n floats per step
+
+
+def _check_scenario(scenario: object) -> None:
+    from .scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise InputTypeError(f"expected a Scenario (blf_pin.load_scenario(path)), got {type(scenario).__name__}",
+                             key="run")
+
+
+def _check_run_args(plant, controller, reference, bound, duration, dt, observer, callbacks) -> None:
+    """simulate()'s arguments, checked once before the loop: types, one size n for every
+    per-joint value, a finite initial state, 0 < dt <= duration, a whole number of steps."""
+    from .model import RobotModel
+
+    if not isinstance(plant, Plant) or not isinstance(plant.model, RobotModel):
+        raise InputTypeError(f"expected a Plant(model, q0, dq0, disturbance), got {type(plant).__name__}", key="plant")
+    n = plant.model.n
+    per_joint(plant.q0, "Plant.q0", n=n, positive=False)
+    per_joint(plant.dq0, "Plant.dq0", n=n, positive=False)
+    if not isinstance(plant.disturbance, Disturbance):
+        raise InputTypeError(f"expected a Disturbance, got {type(plant.disturbance).__name__}", key="Plant.disturbance")
+    for key, value, cls in (("controller", controller, BLFController), ("reference", reference, Sinusoid),
+                            ("bound", bound, Bound)):
+        if not isinstance(value, cls):
+            raise InputTypeError(f"expected a {cls.__name__}, got {type(value).__name__}", key=key)
+    sizes = {"controller.k1": controller.k1.size, "reference": reference.n, "bound.k_c": bound.k_c.n}
+    dist = plant.disturbance
+    sizes.update({f"disturbance.{k}": getattr(dist, k).n for k in ("M0", "C0", "torque") if getattr(dist, k) is not None})
+    if observer is not None:
+        if not all(callable(getattr(observer, m, None)) for m in ("reset", "estimate", "advance")):
+            raise InputTypeError(f"expected an observer (reset, estimate, advance), got {type(observer).__name__}",
+                                 key="observer")
+        kf = getattr(observer, "kf", None)
+        if kf is not None:
+            sizes["observer.kf"] = np.size(kf)
+    for key, size in sizes.items():
+        if size != n:
+            raise ScenarioError(f"has {size} joints, the robot {n}", key=key)
+    duration = number(duration, "duration", positive=True)
+    dt = number(dt, "dt", positive=True)
+    if dt > duration:
+        raise ScenarioError(f"must not exceed duration = {duration:g} s, got {dt:g}", key="dt")
+    ratio = duration / dt
+    if not ratio < _MAX_STEPS:
+        raise ScenarioError(f"duration / dt = {ratio:.3g} steps is more than any run can log", key="duration")
+    if abs(round(ratio) * dt - duration) > 1e-9 * duration:
+        raise ScenarioError(f"duration = {duration:g} s is not a whole number of steps of {dt:g} s", key="dt")
+    if isinstance(callbacks, (str, bytes)) or not all(callable(cb) for cb in callbacks):
+        raise InputTypeError("expected a sequence of callables cb(step, t, q, x_d, e1, k_q)", key="callbacks")

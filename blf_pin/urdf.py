@@ -8,18 +8,29 @@ messages instead, and normalises the XML it hands over:
 - mesh file names are resolved (package://, file://, relative to the URDF) to absolute paths.
 
 Missing meshes do not stop a simulation (dynamics do not need them): they become warnings,
-and the viewer reports that it has no geometry to show.
+and the viewer reports that it has no geometry to show. A `package://` mesh whose path leaves
+its package folder (`package://pkg/../../x.obj`) is not looked for: its visual or collision
+element is dropped, with a warning, so neither Pinocchio nor a replay ever reads that file.
+
+The physics is checked before Pinocchio sees the file (`check_physics`): every mass finite
+and > 0 (0 only for a massless link with no inertia), every inertia tensor finite, positive
+semi-definite and within the triangle inequality, every moving joint with a non-zero finite
+axis, and revolute and prismatic joints with finite limits, lower <= upper. Mimic joints
+are listed (`UrdfSource.mimic`): blf-pin refuses them unless they are locked.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
-from .exceptions import ModelError
+import numpy as np
+
+from .exceptions import InputTypeError, ModelError, printable
 
 # Limits written for continuous joints: read back as "no limit" (|value| >= 1e300).
 UNBOUNDED = 1e300
@@ -34,6 +45,7 @@ class UrdfSource:
     xml: str
     joint_types: dict[str, str]  # joint name -> URDF type, in file order
     warnings: tuple[str, ...]
+    mimic: dict[str, str] = field(default_factory=dict)  # moving joint -> the joint it mimics
 
 
 def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[str]) -> Path | None:
@@ -44,7 +56,7 @@ def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[str]) -> 
         package, _, inner = rest.partition("/")
         for d in package_dirs:
             for candidate in (Path(d) / package / inner, Path(d) / inner):
-                if candidate.is_file():
+                if inside(candidate, Path(d)) and candidate.is_file():
                     return candidate.resolve()
         return None
     if filename.startswith("file://"):
@@ -56,48 +68,60 @@ def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[str]) -> 
     return path.resolve() if path.is_file() else None
 
 
+def inside(path: Path, folder: Path) -> bool:
+    """Whether `path` names an entry below `folder` once '..' is folded (lexically: links the
+    folder's owner placed inside it are followed, a path that climbs out is not)."""
+    root = os.path.normpath(os.path.abspath(folder))
+    return os.path.normpath(os.path.abspath(path)).startswith(root.rstrip(os.sep) + os.sep)
+
+
 def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
     """Parse and check a URDF file; raise ModelError with one line naming what is wrong."""
     import yourdfpy
 
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputTypeError(f"expected a URDF file path, got {type(path).__name__}", key="urdf")
     path = Path(path)
+    shown = printable(str(path))
     if not path.is_file():
-        raise ModelError(f"URDF file not found: {path}")
+        raise ModelError(f"URDF file not found: {shown}")
     try:
         text = path.read_text(encoding="utf-8")
         root = ET.fromstring(text)
     except (OSError, UnicodeDecodeError) as error:
-        raise ModelError(f"{path}: cannot read the URDF: {error}") from None
+        raise ModelError(f"{shown}: cannot read the URDF: {error}") from None
     except ET.ParseError as error:
-        raise ModelError(f"{path}: malformed XML: {error}") from None
+        raise ModelError(f"{shown}: malformed XML: {error}") from None
     if root.tag != "robot":
-        raise ModelError(f"{path}: the root element is <{root.tag}>, a URDF needs <robot>")
+        raise ModelError(f"{shown}: the root element is <{printable(str(root.tag))}>, a URDF needs <robot>")
+    mimic = check_physics(root, shown)  # before yourdfpy, whose messages do not name the joint
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                   filename_handler=yourdfpy.filename_handler_null)
     except Exception as error:  # yourdfpy raises assorted types for broken files
         first = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise ModelError(f"{path}: not a valid URDF: {first}") from None
+        raise ModelError(f"{shown}: not a valid URDF: {first}") from None
     if not urdf.validate(validation_fn=lambda errors: len(errors) == 0):
-        raise ModelError(f"{path}: not a valid URDF: {urdf.errors[0].message}")
+        first = urdf.errors[0]
+        raise ModelError(f"{shown}: not a valid URDF: {getattr(first, 'message', None) or first}")
 
     robot = urdf.robot
     links = {link.name for link in robot.links}
     if not links:
-        raise ModelError(f"{path}: the URDF has no <link>")
+        raise ModelError(f"{shown}: the URDF has no <link>")
     children: set[str] = set()
     joint_types: dict[str, str] = {}
     for joint in robot.joints:
         for role, link in (("parent", joint.parent), ("child", joint.child)):
             if link not in links:
-                raise ModelError(f"{path}: joint '{joint.name}' names {role} link '{link}', which does not exist")
+                raise ModelError(f"{shown}: joint '{joint.name}' names {role} link '{link}', which does not exist")
         if joint.child in children:
-            raise ModelError(f"{path}: link '{joint.child}' is the child of two joints")
+            raise ModelError(f"{shown}: link '{joint.child}' is the child of two joints")
         children.add(joint.child)
         joint_types[joint.name] = joint.type
     roots = sorted(links - children)
     if len(roots) != 1:
-        raise ModelError(f"{path}: the links form {len(roots)} trees (roots {roots}); a URDF needs exactly one root")
+        raise ModelError(f"{shown}: the links form {len(roots)} trees (roots {roots}); a URDF needs exactly one root")
 
     # Normalise: continuous -> revolute without bounds; meshes -> absolute paths.
     urdf_dir = path.parent.resolve()
@@ -110,20 +134,113 @@ def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
             limit.set("lower", repr(-UNBOUNDED))
             limit.set("upper", repr(UNBOUNDED))
     missing: list[str] = []
+    escaping: list[str] = []
     for link in root.iter("link"):
         for kind in ("visual", "collision"):
-            for element in link.iter(kind):
+            for element in list(link.iter(kind)):
                 for mesh in element.iter("mesh"):
                     name = mesh.get("filename", "")
+                    if name.startswith("package://") and not _stays_in_package(name):
+                        escaping.append(f"{link.get('name')}/{kind}: {name}")
+                        link.remove(element)  # Pinocchio would resolve it itself: drop the element
+                        break
                     found = resolve_mesh(name, urdf_dir, package_dirs)
                     if found is None:
                         missing.append(f"{link.get('name')}/{kind}: {name}")
                     else:
                         mesh.set("filename", str(found))
     warnings: list[str] = []
+    if escaping:
+        warnings.append(f"{shown}: {len(escaping)} mesh path(s) leave their package folder and are ignored "
+                        f"(first: {escaping[0]})")
     if missing:
         dirs = ", ".join(os.fspath(d) for d in package_dirs) or "none given"
-        warnings.append(f"{path}: {len(missing)} mesh file(s) not found (first: {missing[0]}; package_dirs: {dirs}); "
+        warnings.append(f"{shown}: {len(missing)} mesh file(s) not found (first: {missing[0]}; package_dirs: {dirs}); "
                         "the dynamics do not need them, the viewer cannot show the robot")
     return UrdfSource(path=path, xml=ET.tostring(root, encoding="unicode"), joint_types=joint_types,
-                      warnings=tuple(warnings))
+                      warnings=tuple(printable(w) for w in warnings), mimic=mimic)
+
+
+def _stays_in_package(uri: str) -> bool:
+    """package://PKG/REST stays inside the package folder: REST never climbs above it."""
+    package, _, inner = uri[len("package://"):].partition("/")
+    return bool(package) and package not in (".", "..") and inside(Path("/pkg") / inner, Path("/pkg"))
+
+
+# ---------------------------------------------------------------------- physics
+_TENSOR_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+# Relative slack on the inertia checks: the rounding of tensors printed to 6-9 digits.
+_INERTIA_RTOL = 1e-6
+
+
+def _floats(file: str, where: str, text: str | None, count: int, default: str) -> list[float]:
+    words = (default if text is None else text).split()
+    try:
+        values = [float(w) for w in words]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise ModelError(f"{file}: {where}: expected {count} number(s), got {printable(repr(text))[:60]}")
+    if not all(math.isfinite(v) for v in values):
+        raise ModelError(f"{file}: {where}: must be finite, got {printable(repr(text))[:60]}")
+    return values
+
+
+def check_physics(root: ET.Element, file: str) -> dict[str, str]:
+    """Check masses, inertias, joint axes and limits (see the module's docstring); raise
+    ModelError naming the file, the link or joint and the value. Returns the mimic joints."""
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = printable(link.get("name", ""))
+        mass_el = inertial.find("mass")
+        mass = _floats(file, f"link '{name}' mass", None if mass_el is None else mass_el.get("value"), 1, "0")[0]
+        tensor_el = inertial.find("inertia")
+        values = {k: _floats(file, f"link '{name}' inertia {k}", None if tensor_el is None else tensor_el.get(k),
+                             1, "0")[0] for k in _TENSOR_KEYS}
+        xx, xy, xz, yy, yz, zz = (values[k] for k in _TENSOR_KEYS)
+        inertia = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        moments = np.linalg.eigvalsh(inertia)
+        scale = float(np.abs(moments).max())
+        shown = ", ".join(f"{m:.6g}" for m in moments)
+        if mass < 0 or (mass == 0 and scale > 0):
+            detail = "a mass must be > 0" if mass < 0 else "a body of no mass has no inertia"
+            raise ModelError(f"{file}: link '{name}' has mass {mass:g} kg with principal inertia moments "
+                             f"({shown}) kg m^2: {detail}")
+        if moments[0] < -_INERTIA_RTOL * scale:
+            raise ModelError(f"{file}: link '{name}': the inertia tensor (ixx {xx:g}, iyy {yy:g}, izz {zz:g}, "
+                             f"ixy {xy:g}, ixz {xz:g}, iyz {yz:g}) is not positive semi-definite: principal "
+                             f"moments ({shown}) kg m^2")
+        if moments[2] > moments[0] + moments[1] + _INERTIA_RTOL * scale:
+            raise ModelError(f"{file}: link '{name}': the principal inertia moments ({shown}) kg m^2 break the "
+                             "triangle inequality (the largest must not exceed the sum of the other two): no body "
+                             "has this inertia")
+    mimic: dict[str, str] = {}
+    for joint in root.iter("joint"):
+        kind = joint.get("type")
+        if kind not in ("revolute", "continuous", "prismatic"):
+            continue
+        name = printable(joint.get("name", ""))
+        axis_el = joint.find("axis")
+        axis = _floats(file, f"joint '{name}' axis", None if axis_el is None else axis_el.get("xyz"), 3, "1 0 0")
+        if not any(axis):
+            raise ModelError(f"{file}: joint '{name}' ({kind}) has the axis (0, 0, 0): it needs a direction")
+        limit = joint.find("limit")
+        if kind != "continuous":
+            if limit is None:
+                raise ModelError(f"{file}: joint '{name}' ({kind}) has no <limit> (lower, upper, effort, velocity); "
+                                 "make it continuous for a joint without limits")
+            lower = _floats(file, f"joint '{name}' limit lower", limit.get("lower"), 1, "0")[0]
+            upper = _floats(file, f"joint '{name}' limit upper", limit.get("upper"), 1, "0")[0]
+            if lower > upper:
+                raise ModelError(f"{file}: joint '{name}': limit lower = {lower:g} > upper = {upper:g}")
+        if limit is not None:
+            for key in ("effort", "velocity"):
+                value = _floats(file, f"joint '{name}' limit {key}", limit.get(key), 1, "0")[0]
+                if value < 0:
+                    raise ModelError(f"{file}: joint '{name}': limit {key} = {value:g} must be >= 0")
+        mimic_el = joint.find("mimic")
+        if mimic_el is not None:
+            mimic[joint.get("name", "")] = mimic_el.get("joint", "")
+    return mimic

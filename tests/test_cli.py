@@ -193,7 +193,7 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "blf_pin", "run", str(path), "--out", str(out), "--no-plots"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert "simulating" in proc.stdout.readline()  # printed just before the loop starts
-    time.sleep(1.5)
+    time.sleep(3.0)  # past the signals sampled before the loop (~1 s for 400,001 steps on a loaded machine)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err

@@ -81,7 +81,7 @@ def test_locked_joints_reduce_the_model():
         load_robot(example="panda", locked_joints=["panda_fingerjoint1"])
 
 
-@pytest.mark.parametrize("robot_args", [dict(urdf=TWO_LINK), dict(example="panda")], ids=["two_link", "panda"])
+@pytest.mark.parametrize("robot_args", [dict(urdf=TWO_LINK), dict(example="panda", locked_joints=["panda_finger_joint2"])], ids=["two_link", "panda"])
 def test_dynamics_terms_are_those_of_the_state_asked_for(robot_args):
     # The hot loop's one-call terms must be M0, C0 q' + G0 and C0 at (q, q'), whatever was
     # computed before (Pinocchio's data is shared: computeAllTerms, for one, leaves data.C stale).

@@ -116,7 +116,7 @@ BAD = {
     "unknown_example": (_panda(**{"robot.example": "pandaa"}), "did you mean 'panda'"),
     "reference_leaves_limits": (_panda(**{"constraint.center": 0.0}), "outside its URDF limits"),
     "wrong_length_7": (_panda(**{"initial.q": [0.0] * 6}), "expected 7 values"),
-    "fingers_not_locked": (_panda(**{"robot.locked_joints": []}), "expected 9 values"),
+    "fingers_not_locked": (_panda(**{"robot.locked_joints": []}), "joint 'panda_finger_joint2' mimics joint 'panda_finger_joint1'"),
 }
 
 
