@@ -36,6 +36,7 @@ import io
 import math
 import os
 import signal
+import warnings
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, fields, replace
@@ -248,8 +249,7 @@ def _worker_failure(scenario: Scenario, task: _Task, error: BaseException) -> Si
     detail = f"{type(error).__name__}: {text[0]}" if text else type(error).__name__
     result = SimResult.allocate(scenario.name, scenario.joint_names, np.zeros(0), scenario.dt)
     result.planned_steps = int(round(scenario.duration / scenario.dt)) + 1
-    result.failure = SimulationError(f"the worker process of barrier {task.barrier} failed ({printable(detail)})",
-                                     t=0.0, step=0)
+    result.failure = SimulationError(f"its worker process failed ({printable(detail)})", t=0.0, step=0)
     return result
 
 
@@ -473,7 +473,7 @@ def _csv_value(x: Any) -> str:
 def write_comparison(c: Comparison, out: Path, *, plots: bool = True) -> list[Path]:
     """comparison.csv, comparison.md and (with plots) the overlaid figures, in `out` (each file
     written under a unique temporary name and renamed into place)."""
-    from .output import private_folder, write_text
+    from .output import for_plotting, private_folder, write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -483,8 +483,10 @@ def write_comparison(c: Comparison, out: Path, *, plots: bool = True) -> list[Pa
     if plots:
         from .plots import plot_comparison
 
-        with private_folder(out, "figures") as tmp, np.errstate(all="ignore"):
-            for path in plot_comparison(dict(zip(c.barriers, c.results, strict=True)), tmp, title=c.scenario):
+        results = {b: for_plotting(r) for b, r in zip(c.barriers, c.results, strict=True)}
+        with private_folder(out, "figures") as tmp, np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for path in plot_comparison(results, tmp, title=c.scenario):
                 os.replace(path, out / path.name)
                 written.append(out / path.name)
     return written

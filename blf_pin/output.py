@@ -25,6 +25,7 @@ import json
 import os
 import secrets
 import shutil
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -332,6 +333,25 @@ def write_run_data(result: SimResult, metrics: dict[str, Any], resolved_yaml: st
     return paths
 
 
+# Values beyond this are not drawn (a diverging run): matplotlib cannot place ticks near 1e308.
+_PLOT_LIMIT = 1e100
+
+
+def for_plotting(result: SimResult) -> SimResult:
+    """The result with values that cannot be drawn (non-finite, or beyond 1e100) left out (NaN)."""
+    from dataclasses import replace
+
+    from .result import SIGNALS
+
+    masked = {}
+    with np.errstate(invalid="ignore"):
+        for name in SIGNALS:
+            a = getattr(result, name)
+            if not (np.abs(a) <= _PLOT_LIMIT).all():
+                masked[name] = np.where(np.abs(a) <= _PLOT_LIMIT, a, np.nan)
+    return replace(result, **masked) if masked else result
+
+
 def write_run_figures(result: SimResult, folder: Path, *, observer: bool = False) -> list[Path]:
     """The run's figures into `folder`, a private one (a Staging's): f against f_hat too
     with an `observer`; none for a run of fewer than two steps."""
@@ -339,8 +359,9 @@ def write_run_figures(result: SimResult, folder: Path, *, observer: bool = False
         return []
     from .plots import plot_run  # matplotlib only when figures are asked for
 
-    with np.errstate(all="ignore"):
-        return plot_run(result, Path(folder), observer=observer)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # e.g. an empty legend: the figures of a run that failed early
+        return plot_run(for_plotting(result), Path(folder), observer=observer)
 
 
 def write_run(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, out: Path, *,

@@ -34,6 +34,7 @@ from .exceptions import InputTypeError, ModelError, printable
 
 # Limits written for continuous joints: read back as "no limit" (|value| >= 1e300).
 UNBOUNDED = 1e300
+MAX_URDF_BYTES = 64 << 20  # the largest example-robot-data URDF is under 1 MiB
 SUPPORTED = ("revolute", "continuous", "prismatic", "fixed")
 
 
@@ -86,6 +87,9 @@ def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
     if not path.is_file():
         raise ModelError(f"URDF file not found: {shown}")
     try:
+        if path.stat().st_size > MAX_URDF_BYTES:
+            raise ModelError(f"{shown}: {path.stat().st_size} bytes, more than the {MAX_URDF_BYTES >> 20} MiB a URDF "
+                             "may have (meshes are separate files)")
         text = path.read_text(encoding="utf-8")
         root = ET.fromstring(text)
     except (OSError, UnicodeDecodeError) as error:
