@@ -144,9 +144,12 @@ def _save_replay(recorder, path: Path) -> Path:
 
 
 def _load(path: Path):
+    from .exceptions import BlfWarning
     from .scenario import load_scenario
 
-    scenario = load_scenario(path)
+    with warnings.catch_warnings():  # printed below, once each, without Python's formatting
+        warnings.simplefilter("ignore", BlfWarning)
+        scenario = load_scenario(path)
     for w in scenario.warnings:
         print(f"warning: {printable(w)}", file=sys.stderr)
     return scenario

@@ -74,6 +74,13 @@ class Interrupted(SimulationError):
     """The user stopped the run (Ctrl-C, SIGTERM); the result holds every step up to then."""
 
 
+class BlfWarning(UserWarning):
+    """A problem that does not prevent a run (e.g. gains outside eq. 37's sufficient condition).
+
+    Emitted with warnings.warn; the scenario keeps its own in `scenario.warnings`.
+    """
+
+
 def printable(text: str) -> str:
     """`text` on one line: newlines and other control characters escaped as in Python strings."""
     if text.isprintable():
