@@ -46,8 +46,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .barrier import BARRIERS
-from .exceptions import (ConstraintBreach, InputTypeError, Interrupted, ModelError, ScenarioError, SimulationError,
-                         printable)
+from .exceptions import (
+    ConstraintBreach,
+    InputTypeError,
+    Interrupted,
+    ModelError,
+    ScenarioError,
+    SimulationError,
+    printable,
+)
 from .result import SimResult
 
 if TYPE_CHECKING:

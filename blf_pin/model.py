@@ -24,7 +24,6 @@ import pinocchio as pin
 
 from .exceptions import InputTypeError, ModelError, ScenarioError, printable
 
-
 # What Pinocchio raises for arguments it cannot take: Boost.Python's ArgumentError (a
 # TypeError) for a wrong type, ValueError (or RuntimeError) for a wrong size.
 _REFUSED = (TypeError, ValueError, RuntimeError)

@@ -343,7 +343,7 @@ def for_plotting(result: SimResult) -> SimResult:
 
     from .result import SIGNALS
 
-    masked = {}
+    masked: dict[str, Any] = {}
     with np.errstate(invalid="ignore"):
         for name in SIGNALS:
             a = getattr(result, name)

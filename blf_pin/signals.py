@@ -131,8 +131,8 @@ def _check_sinusoid(s: Sinusoid) -> None:
             raise ScenarioError(f"has shape {a.shape}, expected ({n},) or a scalar", key=f"Sinusoid.{name}")
         bad = np.isnan(a) if name == "offset" else ~np.isfinite(a)
         if bad.any():
-            raise ScenarioError(f"must be {'not NaN' if name == 'offset' else 'finite'}, got {float(a[int(np.argmax(bad))])!r}",
-                                key=f"Sinusoid.{name}")
+            need = "not NaN" if name == "offset" else "finite"
+            raise ScenarioError(f"must be {need}, got {float(a[int(np.argmax(bad))])!r}", key=f"Sinusoid.{name}")
         a = np.broadcast_to(a, (n,)).copy()
         a.setflags(write=False)
         object.__setattr__(s, name, a)

@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .controller import BLFController
 from .checks import number, per_joint
+from .controller import BLFController
 from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ScenarioError, SimulationError
 from .observer import Observer
 from .result import SimResult
@@ -275,7 +275,9 @@ def _check_run_args(plant, controller, reference, bound, duration, dt, observer,
             raise InputTypeError(f"expected a {cls.__name__}, got {type(value).__name__}", key=key)
     sizes = {"controller.k1": controller.k1.size, "reference": reference.n, "bound.k_c": bound.k_c.n}
     dist = plant.disturbance
-    sizes.update({f"disturbance.{k}": getattr(dist, k).n for k in ("M0", "C0", "torque") if getattr(dist, k) is not None})
+    for k in ("M0", "C0", "torque"):
+        if getattr(dist, k) is not None:
+            sizes[f"disturbance.{k}"] = getattr(dist, k).n
     if observer is not None:
         if not all(callable(getattr(observer, m, None)) for m in ("reset", "estimate", "advance")):
             raise InputTypeError(f"expected an observer (reset, estimate, advance), got {type(observer).__name__}",

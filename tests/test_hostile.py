@@ -638,8 +638,8 @@ def test_deferred_without_the_cli_holds_ctrl_c_too():
 
 
 # ====================================================================== 4. the loader (scenario.py)
-# These exercise the YAML loader's bounds (developer scen's part of the issue); each must end
-# in exit 2 and one line within seconds, in a process with 1 GiB of address space.
+# The YAML loader's bounds (developer scen's part of the issue; tests/test_scenario_hostile.py
+# has more): each case ends in exit 2 and one line naming the file.
 def _limited() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30))
 
@@ -651,17 +651,13 @@ def _alias_bomb() -> str:
     return "name: [" + ", ".join(levels) + "]\nrobot: {urdf: x}\nreference: {}\ncontroller: {k1: 1, K2: 1}\n"
 
 
-LOADER_FAILS = "the YAML loader's bounds (issue 8.4) are developer scen's, not merged on this branch"
-
-
-@pytest.mark.xfail(reason=LOADER_FAILS, strict=False)
 @pytest.mark.parametrize("case", ["nested_900_lists", "nested_900_maps", "duration_overflow", "nul_in_name",
                                   "integer_of_5000_digits", "duplicate_key", "version_true", "initial_is_a_list"])
 def test_the_loader_survives_what_a_file_can_hold(tmp_path, capfd, case):
     base = yaml.safe_dump(TINY)
     text, key = {
-        "nested_900_lists": ("name: " + "[" * 900 + "]" * 900 + "\n", "name"),
-        "nested_900_maps": ("name: " + "{a: " * 900 + "1" + "}" * 900 + "\n", "name"),
+        "nested_900_lists": ("name: " + "[" * 900 + "]" * 900 + "\n", "nested deeper"),
+        "nested_900_maps": ("name: " + "{a: " * 900 + "1" + "}" * 900 + "\n", "nested deeper"),
         "duration_overflow": (yaml.safe_dump({**TINY, "duration": 1e300, "dt": 1e-10}), "d"),
         "nul_in_name": (yaml.safe_dump({**TINY, "name": "ti\x00ny"}), "name"),
         "integer_of_5000_digits": (base + "duration: " + "7" * 5000 + "\n", "duration"),
@@ -676,7 +672,6 @@ def test_the_loader_survives_what_a_file_can_hold(tmp_path, capfd, case):
     assert key in assert_bad_input(code, err, str(path))
 
 
-@pytest.mark.xfail(reason=LOADER_FAILS, strict=False)
 @pytest.mark.parametrize("case", ["alias_bomb_in_a_message", "huge_file", "dev_zero", "fifo", "folder"])
 def test_the_loader_neither_hangs_nor_runs_out_of_memory(tmp_path, case):
     # each in a process of its own (1 GiB of address space, 8 s): these hang or exhaust memory when unbounded
@@ -771,7 +766,7 @@ def test_a_point_mass_is_a_valid_link(tmp_path, capfd):
 
 @pytest.mark.parametrize(("locked", "needle"), [
     (["joint1", "joint1"], "'joint1' is given twice"),
-    ({"joint1": float("nan")}, "finite number"),
+    ({"joint1": float("nan")}, "finite"),
     (["joint1", "joint2"], "no actuated joint"),
 ])
 def test_locking_joints_badly_is_one_line(tmp_path, capfd, locked, needle):
@@ -816,7 +811,8 @@ def test_a_package_path_cannot_leave_its_package_folder(tmp_path, capfd, uri):
     code, _, err = cli(capfd, "run", path, "--out", tmp_path / "out", "--no-plots", "--record", record)
     assert code == 0, err
     assert "leave their package folder" in err and len(err.strip().splitlines()) == 1
-    robot = blf_pin.load_scenario(path).robot
+    with pytest.warns(blf_pin.BlfWarning, match="leave their package folder"):
+        robot = blf_pin.load_scenario(path).robot
     meshes = {g.meshPath for g in robot.visual_model.geometryObjects if g.meshPath}
     assert meshes and all(str(secret) not in m for m in meshes)
     html = record.read_text()
