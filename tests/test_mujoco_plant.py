@@ -204,14 +204,17 @@ def test_missing_mujoco_is_one_line(monkeypatch, two_link):
 
 
 def test_urdf_mujoco_cannot_compile_is_one_line(tmp_path):
-    """Pinocchio accepts an inertia that breaks the triangle inequality; MuJoCo does not."""
-    path = tmp_path / "bad_inertia.urdf"
-    path.write_text(TWO_LINK.read_text().replace('ixx="0.00017"', 'ixx="0.5"'))
+    """A massless link moved by a joint (its child carries mass): Pinocchio and blf-pin's URDF
+    checks accept it (M0 stays positive definite), MuJoCo does not."""
+    path = tmp_path / "massless_link1.urdf"
+    path.write_text(TWO_LINK.read_text().replace('<mass value="2.0"/>', '<mass value="0"/>').replace(
+        'ixx="0.0004" ixy="0" ixz="0" iyy="0.06125" iyz="0" izz="0.06125"',
+        'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"'))
     robot = RobotModel.from_urdf(path)
     with pytest.raises(ModelError) as info:
         MujocoPlant(robot, 1e-3)
     message = str(info.value)
-    assert message.startswith(f"{path}: MuJoCo cannot compile this URDF: inertia must satisfy A + B >= C")
+    assert message.startswith(f"{path}: MuJoCo cannot compile this URDF: mass and inertia of moving bodies")
     assert "\n" not in message
 
 

@@ -127,7 +127,7 @@ def test_mismatch_values_are_checked():
 
 def test_plant_joints_must_match_the_robot(two_link):
     with pytest.raises(ModelError) as info:
-        plant_model(two_link, example="panda", locked_joints={})
+        plant_model(two_link, example="panda", locked_joints={"panda_finger_joint2": 0.0})  # the mimic finger locked
     message = str(info.value)
     assert "['joint1', 'joint2']" in message and "'panda_joint1'" in message and "\n" not in message
     with pytest.raises(ModelError, match="locked joint 'panda_finger_joint1' does not exist"):
