@@ -12,7 +12,16 @@ The viewer (`blf_pin.viewer`) is optional and not imported here.
 from .barrier import BARRIERS, Barrier, ImprovedLog, Log, Quadratic, Tan, make_barrier
 from .compare import Comparison, run_comparison
 from .controller import BLFController
-from .exceptions import BlfError, BlfWarning, ConstraintBreach, ModelError, ScenarioError, SimulationError
+from .exceptions import (
+    BlfError,
+    BlfWarning,
+    ConstraintBreach,
+    InputTypeError,
+    Interrupted,
+    ModelError,
+    ScenarioError,
+    SimulationError,
+)
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
 from .overrides import apply_overrides
@@ -35,7 +44,8 @@ def __getattr__(name: str):
 
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
-    "Disturbance", "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
+    "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "ModelError", "NonlinearObserver", "Plant",
+    "Quadratic", "RobotModel",
     "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides",
     "load_robot", "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict",
     "simulate", "sweep",
