@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .controller import BLFController, LawBuffers
-from .exceptions import ModelError, SimulationError
+from .exceptions import InputTypeError, ModelError, SimulationError
 from .signals import Bound, SignalTable, Sinusoid
 
 if TYPE_CHECKING:
@@ -89,8 +89,14 @@ class Controller:
 
     def __init__(self, model: RobotModel, law: BLFController, reference: Sinusoid, bound: Bound, dt: float,
                  observer: Observer | None = None) -> None:
+        for what, value, cls in (("law", law, BLFController), ("reference", reference, Sinusoid),
+                                 ("bound", bound, Bound)):
+            if not isinstance(value, cls):
+                raise InputTypeError(f"expected a {cls.__name__}, got {type(value).__name__}", key=f"Controller.{what}")
+        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)):
+            raise InputTypeError(f"expected a number of seconds, got {type(dt).__name__}", key="Controller.dt")
         n = model.n
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if not (math.isfinite(dt) and dt > 0):
             raise ModelError(f"Controller: dt = {dt!r} must be a positive number of seconds")
         sizes = {"law k1": law.k1.size, "law K2": law.K2.size, "reference": reference.n, "bound k_c": bound.k_c.n,
                  "bound X1": np.size(bound.X1)}

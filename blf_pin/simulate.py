@@ -27,8 +27,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .checks import number, per_joint
 from .component import Controller
-from .exceptions import ConstraintBreach, Interrupted, ModelError, SimulationError
+from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ModelError, ScenarioError, SimulationError
 from .plant import Plant
 from .result import SimResult
 from .sensing import Sensing
@@ -61,12 +62,8 @@ def simulate(
     the controller's buffers: copy what you keep; e1 is the true error with `sensing`).
     `sensing` is what the controller sees of the state (default: the true state).
     """
+    _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing)
     dt = controller.dt
-    if plant.dt != dt:
-        raise ModelError(f"simulate: the plant's dt = {plant.dt} s differs from the controller's dt = {dt} s")
-    if tuple(plant.joint_names) != tuple(controller.joint_names):
-        raise ModelError(f"simulate: the plant's joints ({', '.join(plant.joint_names)}) differ from the "
-                         f"controller's model ({', '.join(controller.joint_names)})")
     steps = int(round(duration / dt))
     res = SimResult.allocate(name, controller.joint_names, np.arange(steps + 1) * dt, dt)
     res.center = np.array(controller.bound.center, dtype=float)
@@ -203,6 +200,7 @@ def run(
 ) -> SimResult:
     """Simulate a loaded scenario (optionally under another barrier) on its plant
     (scenario.make_plant: Pinocchio or MuJoCo), through its sensing stage if it has one."""
+    _check_scenario(scenario)
     return simulate(
         scenario.make_plant(),
         Controller.from_scenario(scenario, barrier),
@@ -214,3 +212,50 @@ def run(
         name=scenario.name,
         sensing=scenario.make_sensing(),
     )
+
+
+# ---------------------------------------------------------------------- argument checks
+_MAX_STEPS = 10**10  # beyond any memory: a run logs 9 n floats per step
+
+
+def _check_scenario(scenario: object) -> None:
+    from .scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise InputTypeError(f"expected a Scenario (blf_pin.load_scenario(path)), got {type(scenario).__name__}",
+                             key="run")
+
+
+def _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing) -> None:
+    """simulate()'s arguments, checked once before the loop: types, the plant's step and joints
+    the controller's, a finite initial state of n joints, 0 < dt <= duration, a whole number of
+    steps, callables."""
+    if not isinstance(controller, Controller):
+        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario(s)), got "
+                             f"{type(controller).__name__}", key="controller")
+    kind = type(plant)  # the protocol's members, looked up on the class (q may need a reset first)
+    if not (all(callable(getattr(kind, m, None)) for m in ("reset", "step")) and hasattr(kind, "q")
+            and hasattr(kind, "dq") and hasattr(plant, "dt") and hasattr(plant, "joint_names")):
+        raise InputTypeError(f"expected a plant (n, joint_names, dt, reset, q, dq, step; e.g. "
+                             f"blf_pin.PinocchioPlant), got {type(plant).__name__}", key="plant")
+    dt, n = controller.dt, controller.n
+    if plant.dt != dt:
+        raise ModelError(f"simulate: the plant's dt = {plant.dt} s differs from the controller's dt = {dt} s")
+    if tuple(plant.joint_names) != tuple(controller.joint_names):
+        raise ModelError(f"simulate: the plant's joints ({', '.join(plant.joint_names)}) differ from the "
+                         f"controller's model ({', '.join(controller.joint_names)})")
+    per_joint(q0, "q0", n=n, positive=False)
+    per_joint(dq0, "dq0", n=n, positive=False)
+    duration = number(duration, "duration", positive=True)
+    if dt > duration:
+        raise ScenarioError(f"must not exceed duration = {duration:g} s, got {dt:g}", key="dt")
+    ratio = duration / dt
+    if not ratio < _MAX_STEPS:
+        raise ScenarioError(f"duration / dt = {ratio:.3g} steps is more than any run can log", key="duration")
+    if abs(round(ratio) * dt - duration) > 1e-9 * duration:
+        raise ScenarioError(f"duration = {duration:g} s is not a whole number of steps of {dt:g} s", key="dt")
+    if isinstance(callbacks, (str, bytes)) or not all(callable(cb) for cb in callbacks):
+        raise InputTypeError("expected a sequence of callables cb(step, t, q, x_d, e1, k_q)", key="callbacks")
+    if sensing is not None and not (callable(getattr(sensing, "reset", None))
+                                    and callable(getattr(sensing, "measure", None))):
+        raise InputTypeError(f"expected a Sensing (reset, measure), got {type(sensing).__name__}", key="sensing")

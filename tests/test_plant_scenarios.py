@@ -261,11 +261,15 @@ def test_plant_joints_must_match_the_robots(tmp_path):
 
 
 def test_urdf_mujoco_cannot_compile_is_one_line(tmp_path):
-    bad = tmp_path / "bad_inertia.urdf"
-    bad.write_text(TWO_LINK.read_text().replace('ixx="0.00017"', 'ixx="0.5"'))
+    """A massless link moved by a joint (its child carries mass): Pinocchio and blf-pin's URDF
+    checks accept it, MuJoCo does not (as in tests/test_mujoco_plant.py)."""
+    bad = tmp_path / "massless_link1.urdf"
+    bad.write_text(TWO_LINK.read_text().replace('<mass value="2.0"/>', '<mass value="0"/>').replace(
+        'ixx="0.0004" ixy="0" ixz="0" iyy="0.06125" iyz="0" izz="0.06125"',
+        'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"'))
     message = _error(disturbance=False, plant={"engine": "mujoco", "urdf": str(bad)})
     assert message.startswith(f"paper_case2.yaml: plant: {bad}: MuJoCo cannot compile this URDF: "
-                              "inertia must satisfy A + B >= C")
+                              "mass and inertia of moving bodies")
 
 
 def test_formula_disturbance_is_refused_on_mujoco():
