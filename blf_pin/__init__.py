@@ -10,19 +10,29 @@ The viewer (`blf_pin.viewer`) is optional and not imported here.
 from .barrier import BARRIERS, Barrier, ImprovedLog, Log, Quadratic, Tan, make_barrier
 from .compare import Comparison, run_comparison
 from .controller import BLFController
-from .exceptions import BlfError, ConstraintBreach, ModelError, ScenarioError, SimulationError
+from .exceptions import (
+    BlfError,
+    BlfWarning,
+    ConstraintBreach,
+    Interrupted,
+    MissingDependency,
+    ModelError,
+    ScenarioError,
+    SimulationError,
+)
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
 from .result import SimResult
+from .runner import run
 from .scenario import Scenario, load_scenario
 from .signals import Bound, Disturbance, Sinusoid
-from .simulate import Plant, run, simulate
+from .simulate import Plant, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "BARRIERS", "BLFController", "Barrier", "BlfError", "Bound", "Comparison", "ConstraintBreach", "Disturbance",
-    "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "Plant", "Quadratic", "RobotModel",
-    "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "load_robot",
-    "load_scenario", "make_barrier", "run", "run_comparison", "simulate",
+    "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
+    "Disturbance", "ImprovedLog", "Interrupted", "Log", "MissingDependency", "ModelError", "NonlinearObserver",
+    "Plant", "Quadratic", "RobotModel", "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid",
+    "Tan", "load_robot", "load_scenario", "make_barrier", "run", "run_comparison", "simulate",
 ]

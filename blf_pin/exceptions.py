@@ -65,3 +65,11 @@ class ConstraintBreach(SimulationError):
 
 class Interrupted(SimulationError):
     """The user stopped the run (Ctrl-C); the result holds every step up to then."""
+
+
+class MissingDependency(BlfError, ImportError):
+    """An optional dependency is not installed: the message names the extra that brings it."""
+
+
+class BlfWarning(UserWarning):
+    """Warnings of blf-pin (scenario and run)."""

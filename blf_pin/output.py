@@ -25,8 +25,8 @@ def write_csv(result: SimResult, path: Path) -> None:
     """trajectory.csv: header, then one row per control step (t = 0 included), SI units."""
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(result.columns()) + "\n")
-        np.savetxt(fh, result.table(), delimiter=",", fmt="%.12g")
+        fh.write(",".join(result.columns) + "\n")
+        np.savetxt(fh, result.table, delimiter=",", fmt="%.12g")
     os.replace(tmp, path)
 
 

@@ -2,21 +2,28 @@
 
 Every array has one row per control step, including t = 0, and one column per joint in
 model order: q, dq, qd (= x_d), e1, e2, kq, tau, f, fhat. kq is inf when unconstrained.
+A run that stopped early (a breach, a non-finite value, Ctrl-C) keeps every step up to
+then and says so: `status`, its repr, `warnings` and `raise_for_failure()`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .exceptions import ConstraintBreach, SimulationError
+from .exceptions import ConstraintBreach, Interrupted, MissingDependency, SimulationError
+
+if TYPE_CHECKING:
+    import pandas
+    from matplotlib.figure import Figure
 
 SIGNALS = ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat")
 
 
-@dataclass
+@dataclass(repr=False)
 class SimResult:
     """Logged closed-loop run. Shapes: t (N,), every signal (N, n)."""
 
@@ -82,9 +89,57 @@ class SimResult:
         with np.errstate(invalid="ignore"):
             return bool(np.all(np.abs(self.e1) < self.kq))
 
+    @property
     def e1_over_kq(self) -> np.ndarray:
         """|e1| / k_q per step and joint (0 where unconstrained)."""
         return np.abs(self.e1) / self.kq
+
+    @property
+    def status(self) -> str:
+        """`completed`, `completed, bound breached` (a run that went on past a breach),
+        `breached` (stopped at one), `failed` (a value stopped being finite), `interrupted`."""
+        if isinstance(self.failure, Interrupted):
+            return "interrupted"
+        if isinstance(self.failure, ConstraintBreach):
+            return "breached"
+        if self.failure is not None:
+            return "failed"
+        if self.first_breach is not None:
+            return "completed, bound breached"
+        return "completed" if self.steps == self.planned_steps else "incomplete"
+
+    @property
+    def warnings(self) -> list[str]:
+        """What a user of this result should be told (empty for a run that completed within its
+        bound); `blf_pin.run` emits each as a `BlfWarning`."""
+        done = f"{self.steps} of {self.planned_steps} steps"
+        if isinstance(self.failure, Interrupted):
+            return [f"{self.name}: {self.failure}; the result holds {done}"]
+        if self.failure is not None:
+            return [f"{self.name}: run stopped: {self.failure}; the result holds {done}"]
+        if self.first_breach is not None:
+            return [f"{self.name}: the run went on past a breach: {self.first_breach}"]
+        return []
+
+    def raise_for_failure(self) -> SimResult:
+        """Raise the failure that stopped the run (`ConstraintBreach`, `SimulationError`,
+        `Interrupted`), or the first breach of a run that went on past one; else return self."""
+        if self.failure is not None:
+            raise self.failure
+        if self.first_breach is not None:
+            raise self.first_breach
+        return self
+
+    def __repr__(self) -> str:
+        where = ""
+        if self.failure is not None or self.first_breach is not None:
+            stop = self.failure if self.failure is not None else self.first_breach
+            where = f" at t = {stop.t:.6g} s"  # type: ignore[union-attr]
+            b = self.breach
+            if b is not None and (self.failure is None or b is self.failure):
+                where += f" ({b.joint}: |e1| = {abs(b.e1):.3g} >= k_q = {b.k_q:.3g})"
+        steps = f"{self.steps}/{self.planned_steps} steps" if self.steps != self.planned_steps else f"{self.steps} steps"
+        return f"<SimResult {self.name!r}: {self.n} joints, {steps} of {self.dt:g} s, {self.status}{where}>"
 
     # ------------------------------------------------------------------ metrics
     def metrics(self, *, transient: float = 5.0) -> dict[str, Any]:
@@ -97,7 +152,7 @@ class SimResult:
             item: dict[str, Any] = {
                 "name": name,
                 "max_abs_e1": _max(np.abs(e1)),
-                "max_e1_over_kq": _max(self.e1_over_kq()[:, j]),
+                "max_e1_over_kq": _max(self.e1_over_kq[:, j]),
                 "rms_e1": _rms(e1),
                 "rms_e1_after_transient": _rms(e1[after]) if after.any() else None,
                 "rms_e2": _rms(self.e2[:, j]),
@@ -121,7 +176,9 @@ class SimResult:
             "wall_time_s": self.wall_time_s,
             "realtime_factor": simulated / self.wall_time_s if self.wall_time_s > 0 else None,
             "us_per_step": 1e6 * self.wall_time_s / self.steps if self.steps else None,
-            "constraint_satisfied": self.constraint_satisfied,
+            "status": self.status,
+            # not known for a run stopped before its end by the user
+            "constraint_satisfied": None if isinstance(self.failure, Interrupted) else self.constraint_satisfied,
             "transient_s": transient,
             "breach": None if breach is None else {
                 "t": breach.t, "step": breach.step, "joint": breach.joint,
@@ -131,14 +188,58 @@ class SimResult:
             "joints": joints,
         }
 
-    # ------------------------------------------------------------------ table
+    # ------------------------------------------------------------------ table and data frame
+    @property
     def columns(self) -> list[str]:
         """CSV header: t, then q_1..q_n, dq_1..dq_n, ... (1-based joint indices)."""
         return ["t"] + [f"{s}_{j + 1}" for s in SIGNALS for j in range(self.n)]
 
+    @property
     def table(self) -> np.ndarray:
-        """All logged signals as one (steps, 1 + 9 n) array in CSV column order."""
+        """All logged signals as one (steps, 1 + 9 n) array in CSV column order (a new array)."""
         return np.column_stack([self.t] + [getattr(self, s) for s in SIGNALS])
+
+    def every(self, n: int) -> SimResult:
+        """The result at every n-th step, t = 0 and the last step always kept (for files and
+        figures: the metrics of the decimated result are those of its rows only)."""
+        if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1):
+            raise ValueError(f"log every n-th step: n must be a positive integer, got {n!r}")
+        if n == 1 or self.steps <= 2:
+            return self
+        rows = np.arange(0, self.steps, int(n))
+        if rows[-1] != self.steps - 1:
+            rows = np.append(rows, self.steps - 1)
+        return replace(self, t=self.t[rows], extra=dict(self.extra), **{s: getattr(self, s)[rows] for s in SIGNALS})
+
+    def to_dataframe(self, *, flat: bool = False) -> pandas.DataFrame:
+        """Every logged signal as a pandas DataFrame indexed by time t [s].
+
+        Columns are a MultiIndex (signal, joint) with joint names: `df["e1"]` is the joints'
+        e1 (one column per joint), `df["e1", "joint2"]` one series. `flat=True` names them
+        `e1[joint2]` instead. Units are those of the CSV (SI). `df.attrs` holds name, dt and
+        status. Needs pandas (`pip install 'blf-pin[pandas]'`).
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise MissingDependency("SimResult.to_dataframe needs pandas: pip install 'blf-pin[pandas]'") from None
+        if flat:
+            columns = pd.Index([f"{s}[{j}]" for s in SIGNALS for j in self.joint_names])
+        else:
+            columns = pd.MultiIndex.from_product([SIGNALS, self.joint_names], names=["signal", "joint"])
+        df = pd.DataFrame(self.table[:, 1:], index=pd.Index(self.t, name="t"), columns=columns)
+        df.attrs.update(name=self.name, dt=self.dt, status=self.status)
+        return df
+
+    # ------------------------------------------------------------------ figures
+    def plot(self, which: str | None = None, *, path: str | Path | None = None) -> Figure | dict[str, Figure]:
+        """The run's figures (matplotlib): all of them as {name: Figure}, or the one named
+        (`tracking`, `position_error`, `velocity_error`, `torque`, `disturbance`, or the signal
+        `q`, `e1`, `e2`, `tau`, `f`). With `path` (a folder for all, a file for one) they are
+        also written as PNG."""
+        from . import plots
+
+        return plots.plot_result(self, which, path=path)
 
 
 def _max(x: np.ndarray) -> float | None:

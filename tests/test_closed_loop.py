@@ -16,7 +16,7 @@ def test_paper_cases_complete_with_the_bound_held(paper_results, case):
     assert r.completed and r.failure is None
     assert r.steps == 20001
     assert r.constraint_satisfied
-    assert np.max(r.e1_over_kq()) < 1.0
+    assert np.max(r.e1_over_kq) < 1.0
     assert np.all(np.isfinite(r.tau))
 
 
@@ -25,8 +25,8 @@ def test_bound_is_tight_but_held_at_the_start(paper_results, case):
     # joint 2 starts at e1 = -0.09 against k_q = 0.1 (DESIGN.md section 2): 90% of the bound,
     # and the barrier keeps it from growing.
     r = paper_results[case]
-    assert r.e1_over_kq()[0, 1] == pytest.approx(0.9, abs=1e-12)
-    assert np.max(r.e1_over_kq()[:, 1]) <= 0.9 + 1e-9
+    assert r.e1_over_kq[0, 1] == pytest.approx(0.9, abs=1e-12)
+    assert np.max(r.e1_over_kq[:, 1]) <= 0.9 + 1e-9
 
 
 @pytest.mark.parametrize(("case", "ratio"), [(1, 0.05), (2, 0.02), (3, 0.02)])

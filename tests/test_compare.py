@@ -149,11 +149,11 @@ def test_quadratic_breaches_where_the_barriers_hold(barrier_point):
     assert quad.completed  # the unconstrained law runs on past the bound
     assert quad.first_breach is not None and quad.first_breach.joint == "joint1"
     assert 2.0 < quad.first_breach.t < 2.6
-    assert np.max(quad.e1_over_kq()) > 1.2  # not a rounding-level crossing: 20% beyond
+    assert np.max(quad.e1_over_kq) > 1.2  # not a rounding-level crossing: 20% beyond
     for name in ("improved_log", "log", "tan"):
         r = c.result(name)
         assert r.completed and r.failure is None and r.constraint_satisfied
-        assert np.max(r.e1_over_kq()) < 0.99
+        assert np.max(r.e1_over_kq) < 0.99
     rows = {r.barrier: r for r in c.summary()}
     assert rows["quadratic"].bound_held is False and rows["quadratic"].min_margin < -0.01
     assert rows["quadratic"].breach_joint == "joint1" and rows["quadratic"].breach_by >= 0

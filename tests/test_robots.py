@@ -20,7 +20,7 @@ def test_shipped_robot_scenarios_hold_their_bounds(name, n):
     assert s.n == n and not s.warnings
     r = run(s)
     assert r.completed and r.constraint_satisfied
-    assert np.max(r.e1_over_kq()) < 1.0
+    assert np.max(r.e1_over_kq) < 1.0
     m = r.metrics()
     assert all(j["max_abs_tau_over_effort"] is not None for j in m["joints"])
     late = r.t >= r.t[-1] - 2.0
