@@ -138,8 +138,8 @@ class SimResult:
             b = self.breach
             if b is not None and (self.failure is None or b is self.failure):
                 where += f" ({b.joint}: |e1| = {abs(b.e1):.3g} >= k_q = {b.k_q:.3g})"
-        steps = f"{self.steps}/{self.planned_steps} steps" if self.steps != self.planned_steps else f"{self.steps} steps"
-        return f"<SimResult {self.name!r}: {self.n} joints, {steps} of {self.dt:g} s, {self.status}{where}>"
+        steps = f"{self.steps}" if self.steps == self.planned_steps else f"{self.steps}/{self.planned_steps}"
+        return f"<SimResult {self.name!r}: {self.n} joints, {steps} steps of {self.dt:g} s, {self.status}{where}>"
 
     # ------------------------------------------------------------------ metrics
     def metrics(self, *, transient: float = 5.0) -> dict[str, Any]:
