@@ -1,6 +1,6 @@
 """Command line: argument parsing and exit codes only (DESIGN.md section 4).
 
-    blf-pin run SCENARIO [--out DIR] [--no-plots]
+    blf-pin run SCENARIO [--out DIR] [--no-plots] [--log-every N]
                 [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
     blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
-from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError
+from .exceptions import BlfError, ConstraintBreach, Interrupted, ModelError, ScenarioError, SimulationError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -53,6 +53,9 @@ def _parser() -> argparse.ArgumentParser:
                       help="write a self-contained replay of the run (plays offline in a browser)")
     view.add_argument("--fps", type=_positive, default=30.0,
                       help="frames per simulated second for --view and --record (default 30)")
+    run.add_argument("--log-every", type=_positive_int, default=1, metavar="N",
+                     help="keep every N-th step in trajectory.csv (t = 0 and the last step always; the metrics "
+                          "and figures use every step)")
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
     _add_compare(sub)
@@ -134,6 +137,7 @@ def _cmd_check(args) -> int:
 
 def _cmd_run(args) -> int:
     from .output import write_run
+    from .progress import progress_callbacks
     from .scenario import dump_resolved
     from .simulate import run
 
@@ -147,6 +151,8 @@ def _cmd_run(args) -> int:
         raise ScenarioError(f"--record {args.record}: the replay is an HTML file; name it *.html")
     callbacks: list = []
     viewer = recorder = None
+    # --view alone: the run is over in seconds, so keep the page up until Enter (when someone can press it)
+    hold = args.view and args.zmq_url is None and args.realtime is None and not args.keep_open and _interactive()
     if args.view or args.record is not None:
         from .viewer import LiveViewer, Recorder
 
@@ -158,29 +164,33 @@ def _cmd_run(args) -> int:
 
             frame = np.vstack([s.q0, s.reference.sample(np.linspace(0.0, s.duration, 200)).value])
             viewer = LiveViewer(s.robot, zmq_url=args.zmq_url, fps=args.fps, realtime=args.realtime,
-                                keep_open=args.keep_open, frame=frame)
+                                keep_open=args.keep_open or hold, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
     _make_folder("--out", out)
     if args.record is not None:
         _make_folder("--record", args.record.parent)
-    print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
-          f"{s.n} joints", flush=True)
-    result = run(s, callbacks=callbacks)
+    steps = round(s.duration / s.dt) + 1
+    print(f"{s.name}: simulating {s.duration:g} s ({steps} steps of {s.dt:g} s), {s.n} joints", flush=True)
+    result = run(s, callbacks=[*callbacks, *progress_callbacks(steps, name=s.name)])
     if recorder is not None:
         print(f"replay: {recorder.save(args.record)} ({recorder.frames} frames)")
     metrics = result.metrics()
     metrics["scenario_file"] = str(args.scenario)
-    written = write_run(result, metrics, dump_resolved(s), out, plots=not args.no_plots, observer=s.kf is not None)
-    status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
+    written = write_run(result, metrics, dump_resolved(s), out, plots=not args.no_plots, observer=s.kf is not None,
+                        log_every=args.log_every)
     rtf = metrics["realtime_factor"]
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
-          f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {status}")
+          f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {run_status(result)}")
     print(metrics_table(metrics))
-    print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    rows = f", every {args.log_every}th step: {metrics['csv_rows']} rows" if args.log_every > 1 else ""
+    print(f"wrote {out}/ ({', '.join(p.name for p in written)}{rows})")
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
         viewer.wait()
+    elif viewer is not None and hold:
+        print(f"viewer: still serving {viewer.url}; press Enter (or Ctrl-C) to stop it", flush=True)
+        viewer.wait(until_enter=True)
     if isinstance(result.failure, Interrupted):
         print(f"blf-pin: {result.failure}", file=sys.stderr)
         return EXIT_INTERRUPTED
@@ -188,6 +198,26 @@ def _cmd_run(args) -> int:
         print(f"blf-pin: run failed: {result.failure}", file=sys.stderr)
         return EXIT_RUN_FAILED
     return EXIT_OK
+
+
+def run_status(result) -> str:
+    """The run summary's last word: what the run did, not only whether the bound held."""
+    if isinstance(result.failure, Interrupted):
+        return f"INTERRUPTED at t = {result.failure.t:.6g} s (bound held up to then)" if result.constraint_satisfied \
+            else f"INTERRUPTED at t = {result.failure.t:.6g} s, CONSTRAINT BREACHED"
+    if isinstance(result.failure, ConstraintBreach):
+        return "CONSTRAINT BREACHED"
+    if result.failure is not None:
+        return f"FAILED at t = {result.failure.t:.6g} s (a value stopped being finite)"
+    return "constraint satisfied" if result.constraint_satisfied else "CONSTRAINT BREACHED"
+
+
+def _interactive() -> bool:
+    """Whether someone can press Enter: stdin is a terminal."""
+    try:
+        return sys.stdin is not None and sys.stdin.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _cmd_compare(args) -> int:

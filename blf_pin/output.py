@@ -30,6 +30,15 @@ def write_csv(result: SimResult, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def log_rows(result: SimResult, log_every: int, metrics: dict[str, Any] | None = None) -> SimResult:
+    """The rows of `result` the files keep (every `log_every`-th step); records it in `metrics`."""
+    rows = result.every(log_every)
+    if metrics is not None:
+        metrics["log_every"] = log_every
+        metrics["csv_rows"] = rows.steps
+    return rows
+
+
 def _jsonable(x: Any) -> Any:
     if isinstance(x, float) and not np.isfinite(x):
         return None if np.isnan(x) else ("inf" if x > 0 else "-inf")
@@ -51,12 +60,16 @@ def write_text(text: str, path: Path) -> None:
 
 
 def write_run(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, out: Path, *,
-              plots: bool = False, observer: bool = False) -> list[Path]:
+              plots: bool = False, observer: bool = False, log_every: int = 1) -> list[Path]:
     """Write the run's files into `out` (created): the data files and, with `plots`, the figures
-    (f against f_hat too when the run had an `observer`). Returns the paths written."""
+    (f against f_hat too when the run had an `observer`). Returns the paths written.
+
+    log_every = N keeps every N-th step in trajectory.csv (t = 0 and the last step always);
+    the metrics, computed by the caller from every step, and the figures are not decimated.
+    """
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "trajectory.csv", out / "metrics.json", out / "scenario.yaml"]
-    write_csv(result, paths[0])
+    write_csv(log_rows(result, log_every, metrics), paths[0])
     write_json(metrics, paths[1])
     write_text(resolved_yaml, paths[2])
     if plots and result.steps > 1:

@@ -428,9 +428,11 @@ def comparison_figures(results: dict[str, SimResult], *, title: str = "") -> dic
     for (attr, windows, c0, settle), (_, what, unit, bound, _) in zip(layout, _COMPARED, strict=True):
         block = axes[:, c0:c0 + len(windows)]
         _overlay(results, attr, unit, block, windows, bound=bound, settle=settle)
-        block[0, 0].set_title(what if len(windows) == 1 else f"{what}: first {windows[0][1]:g} s", fontsize=9)
-        if len(windows) > 1:
-            block[0, 1].set_title(f"t ≥ {windows[1][0]:g} s (own scale)", fontsize=9)
+        if len(windows) == 1:
+            block[0, 0].set_title(what, fontsize=9)
+        else:  # the narrow transient panel gets the signal's symbol only
+            block[0, 0].set_title(f"{attr}: first {windows[0][1]:g} s", fontsize=9)
+            block[0, 1].set_title(f"{what}, t ≥ {windows[1][0]:g} s (own scale)", fontsize=9)
     _finish(fig, axes)
     figs["comparison"] = fig
     return figs

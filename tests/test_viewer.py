@@ -28,15 +28,8 @@ from meshcat.path import Path as MeshcatPath  # noqa: E402
 
 from blf_pin._meshcat_server import pack_batch, unpack_batch  # noqa: E402
 from blf_pin.model import RobotModel  # noqa: E402
-from blf_pin.viewer import (  # noqa: E402
-    LiveViewer,
-    Recorder,
-    ViewerError,
-    _FrameClock,
-    _TransformEncoder,
-    bound_ratio,
-    ratio_colour,
-)
+from blf_pin.viewer import LiveViewer, Recorder, ViewerError, bound_ratio, ratio_colour  # noqa: E402
+from blf_pin.viewer.scene import _FrameClock, _TransformEncoder  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 TWO_LINK = ROOT / "urdf" / "two_link.urdf"
