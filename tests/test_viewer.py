@@ -8,8 +8,10 @@ Set BLF_VIEWER_SCREENSHOT=docs/viewer.png to rewrite the README's screenshot.
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import os
+import re
 import socket
 import subprocess
 import sys
@@ -59,7 +61,7 @@ def feed(callback, q: np.ndarray, *, steps: int = 3, dt: float = 1e-3, kq=(0.1, 
 
 def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-m", "blf_pin", *args], cwd=ROOT, env=env,
+    return subprocess.run([sys.executable, "-m", "blf_pin", *args], cwd=ROOT, env=env, stdin=subprocess.DEVNULL,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -151,7 +153,7 @@ def test_server_keeps_answering_after_many_browser_connections(robot):
     """The stock server writes a line per websocket to a pipe nobody reads, then hangs."""
     import tornado.websocket
 
-    from blf_pin.viewer import _probe
+    from blf_pin.viewer.live import _probe
 
     viewer = LiveViewer(robot)
     ws_url = viewer.url.replace("http://", "ws://").replace("/static/", "/")
@@ -257,15 +259,19 @@ def test_cli_record_writes_a_self_contained_replay(case2_replay):
     assert len(html) > 500_000  # three.js and meshcat inlined
     assert "<script src" not in html and "<link" not in html and "fetch(" not in html.split("MeshCat.Viewer(")[-1]
     import base64
-    import re
 
     commands = [umsgpack.unpackb(base64.b64decode(c)) for c in re.findall(r'^"([A-Za-z0-9+/=]+)",?$', html, re.M)]
     animation = commands[-1]
     assert animation["type"] == "set_animation"
     paths = {a["path"] for a in animation["animations"]}
-    assert {"/meshcat/blf/robot/joint1", "/meshcat/blf/ghost/joint2", "/meshcat/blf/readout/joint1/bar"} <= paths
+    assert {"/meshcat/blf/robot/joint1", "/meshcat/blf/ghost/joint2"} <= paths
+    assert not any("readout" in p for p in paths)  # the replay's readout is its HTML panel
     keys = next(a for a in animation["animations"] if a["path"] == "/meshcat/blf/robot/joint1")["clip"]["tracks"][0]
     assert len(keys["keys"]) == 601  # 20 s at 30 frames per simulated second
+    readout = json.loads(re.search(r"var data = (\{.*\});", html).group(1))
+    assert readout["names"] == ["joint1", "joint2"] and len(readout["t"]) == len(readout["ratio"]) == 601
+    # joint 2 starts at |e1| = 0.09 against k_q = 0.1 (the paper's case 2)
+    assert readout["ratio"][0][1] == pytest.approx(0.9, abs=1e-4) and readout["t"][-1] == pytest.approx(20.0)
 
 
 def test_cli_view_with_dead_zmq_url_exits_2_fast(tmp_path):
@@ -317,6 +323,41 @@ def test_cli_view_streams_and_stops_its_server(tmp_path):
     line = next(x for x in done.stdout.splitlines() if x.startswith("viewer: "))
     port = int(line.rsplit(":", 1)[1].split("/")[0])
     with socket.socket() as s:  # the run's server is gone with the run
+        assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
+def test_cli_view_alone_on_a_terminal_serves_until_enter(tmp_path):
+    # stdin a terminal (a pty): after the run the page stays up, the run says so, Enter stops it.
+    import pty
+    import urllib.request
+
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    master, slave = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "blf_pin", "run", str(CASE2), "--out", str(tmp_path / "run"),
+                             "--no-plots", "--view"], cwd=ROOT, env=env, text=True, stdin=slave,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    os.close(slave)
+    try:
+        lines = []
+        while not any("press Enter" in x for x in lines):
+            line = proc.stdout.readline()
+            assert line, f"the run ended without holding the viewer: {lines} {proc.stderr.read()}"
+            lines.append(line)
+        assert any("steps in" in x for x in lines)  # said after the run's summary
+        url = next(x for x in lines if x.startswith("viewer: http")).split()[1]
+        time.sleep(0.5)
+        assert proc.poll() is None  # still waiting
+        with urllib.request.urlopen(url, timeout=5) as page:
+            assert page.status == 200 and b"MeshCat" in page.read()
+        os.write(master, b"\n")
+        assert proc.wait(timeout=10) == 0
+    finally:
+        os.close(master)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    port = int(url.rsplit(":", 1)[1].split("/")[0])
+    with socket.socket() as s:
         assert s.connect_ex(("127.0.0.1", port)) != 0
 
 
@@ -404,4 +445,59 @@ def test_browser_replay_plays_offline(chromium, case2_replay):
         time.sleep(0.5)
         Path(target).parent.mkdir(parents=True, exist_ok=True)
         page.screenshot(path=target)
+    page.close()
+
+
+def _replay_clock(page) -> float:
+    text = page.text_content("#blf-time")
+    match = re.fullmatch(r"t = (\d+\.\d\d) s / (\d+\.\d\d) s", text.strip())
+    assert match, text
+    return float(match.group(1))
+
+
+@needs_browser
+def test_browser_replay_shows_simulated_time_and_the_bound_ratios(chromium, case2_replay):
+    page = chromium.new_page(viewport=browser.VIEWPORT)
+    page.set_content(case2_replay.read_text(encoding="utf-8"), wait_until="load")
+    wait_for(lambda: _replay_clock(page) > 0.0, 30, "the replay's clock to run")
+    a = _replay_clock(page)
+    time.sleep(1.0)
+    b = _replay_clock(page)
+    assert 0.5 < b - a < 1.5 or b < a  # plays at about real time (or looped back to 0)
+    assert page.text_content("#blf-time").strip().endswith("/ 20.00 s")
+    page.evaluate("viewer.animator.pause(); viewer.animator.seek(0.0)")
+    time.sleep(0.3)
+    assert _replay_clock(page) == 0.0
+    values = [float(v) for v in page.eval_on_selector_all(".blf-value", "els => els.map(e => e.textContent)")]
+    # t = 0: |e1| / k_q = 0.08 / 0.15 and 0.09 / 0.10 (the paper's case 2), shown to 2 decimals
+    assert values == [pytest.approx(0.08 / 0.15, abs=0.006), pytest.approx(0.90, abs=0.006)]
+    page.close()
+
+
+@needs_browser
+def test_browser_replay_labels_are_legible_at_seven_joints(chromium, tmp_path):
+    # The Panda's 7 joints, 0.3 s: every label at least 12 px high, inside an 800 x 600 page, and
+    # the arm drawn beside the panel (not under it).
+    from dataclasses import replace
+
+    from blf_pin import load_scenario
+    from blf_pin.simulate import run
+
+    s = load_scenario(ROOT / "scenarios" / "panda_tracking.yaml")
+    recorder = Recorder(s.robot)
+    run(replace(s, duration=0.3), callbacks=[recorder])
+    html = recorder.save(tmp_path / "panda.html")
+    page = chromium.new_page(viewport=browser.VIEWPORT)
+    page.set_content(html.read_text(encoding="utf-8"), wait_until="load")
+    page.add_style_tag(content=browser.HIDE_GUI)
+    boxes = page.eval_on_selector_all(".blf-name", "els => els.map(e => [e.textContent, e.getBoundingClientRect().top,"
+                                                   " e.getBoundingClientRect().bottom, parseFloat(getComputedStyle(e).fontSize)])")
+    assert [b[0] for b in boxes] == [f"joint{j}" for j in range(1, 8)]  # the shared "panda_" prefix dropped
+    for name, top, bottom, size in boxes:
+        assert size >= 12 and bottom - top >= 12 and 0 <= top and bottom <= 600, (name, top, bottom, size)
+    pane = page.eval_on_selector("#meshcat-pane", "e => e.getBoundingClientRect().left")
+    panel = page.eval_on_selector("#blf-panel", "e => e.getBoundingClientRect().right")
+    assert pane >= panel - 1
+    wait_for(lambda: browser.foreground(page.screenshot(clip={"x": pane, "y": 0, "width": 800 - pane,
+                                                               "height": 600})) > 3000, 30, "the arm in the replay")
     page.close()

@@ -302,8 +302,9 @@ class LiveViewer:
         if not self.keep_open:
             self._shutdown()
 
-    def wait(self) -> None:
-        """Block until Ctrl-C (or until the server exits), then stop the server this viewer owns.
+    def wait(self, *, until_enter: bool = False) -> None:
+        """Block until Ctrl-C (or until the server exits; with `until_enter`, also until a line
+        is read from stdin), then stop the server this viewer owns.
 
         For `keep_open`: the command line calls it after the run. Returns at once when the
         server is not this viewer's (zmq_url given): that one stays up anyway.
@@ -311,7 +312,10 @@ class LiveViewer:
         if self._server is None:
             return
         try:
-            self._server.wait()
+            if until_enter:
+                sys.stdin.readline()  # Enter, or end of input
+            else:
+                self._server.wait()
         except KeyboardInterrupt:
             pass
         finally:

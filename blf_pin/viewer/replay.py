@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import json
 import math
 from pathlib import Path
 
@@ -12,7 +13,17 @@ import umsgpack
 from meshcat.servers.zmqserver import VIEWER_ROOT
 
 from ..model import RobotModel
-from .scene import ViewerError, _check_fps, _CommandLog, _FrameClock, _Scene, bound_ratio, ratio_colour
+from .scene import (
+    _RATIO_COLOURS,
+    _RATIO_STOPS,
+    ViewerError,
+    _check_fps,
+    _CommandLog,
+    _FrameClock,
+    _Scene,
+    bound_ratio,
+    short_names,
+)
 
 
 # ----------------------------------------------------------------------------- recorder
@@ -20,9 +31,10 @@ class Recorder:
     """Record the run (one frame per 1/fps s of simulated time) into an offline HTML replay.
 
     Needs neither a server nor a browser. save() writes one file: meshcat's viewer bundle
-    (three.js included) inlined, the scene, and a meshcat animation of robot, ghost and
-    readouts that plays (looping) with no network access. The camera frames the recorded
-    motion.
+    (three.js included) inlined, the scene, and a meshcat animation of robot and ghost that
+    plays (looping) with no network access; beside the 3D pane, an HTML panel shows the
+    simulated time and per joint |e1|/k_q as a bar and a number (legible at any number of
+    joints), following the animation. The camera frames the recorded motion.
     """
 
     def __init__(self, robot: RobotModel, *, fps: float = 30.0) -> None:
@@ -54,32 +66,21 @@ class Recorder:
         path = Path(path)
         log = _CommandLog()
         vis = meshcat.Visualizer(window=log)
-        scene = _Scene(self.robot, vis, np.vstack([self._q, self._xd]))
+        scene = _Scene(self.robot, vis, np.vstack([self._q, self._xd]), readout=False)
         n, k = self.robot.n, len(self._t)
-        frames = np.empty((k, 3 * n, 4, 4))
+        frames = np.empty((k, 2 * n, 4, 4))
         for i in range(k):
             scene.transforms(self._q[i], self._xd[i], self._ratio[i], frames[i])
         for p, m in zip(scene.paths, frames[0], strict=True):  # the first frame, before the clip starts
             vis[p].set_transform(m)
         times = [t * self.fps for t in self._t]  # meshcat keys are in frames of the clip's fps
         animations = []
-        for i, p in enumerate(scene.paths[: 2 * n]):
+        for i, p in enumerate(scene.paths):
             position = frames[:, i, :3, 3]
             quaternion = _quaternions_xyzw(frames[:, i, :3, :3])
             animations.append(_clip(p, self.fps, [
                 _track(".position", "vector3", times, position),
                 _track(".quaternion", "quaternion", times, quaternion),
-            ]))
-        ratio = np.array(self._ratio)
-        for j, p in enumerate(scene.bar_paths):
-            bars = frames[:, 2 * n + j]
-            scale = np.stack([bars[:, 0, 0], np.ones(k), np.ones(k)], axis=1)
-            animations.append(_clip(p, self.fps, [
-                _track(".position", "vector3", times, bars[:, :3, 3]),
-                _track(".scale", "vector3", times, scale),
-            ]))
-            animations.append(_clip(f"{p}/<object>", self.fps, [
-                _track(".material.color", "color", times, ratio_colour(ratio[:, j])),
             ]))
         command = {
             "type": "set_animation",
@@ -89,10 +90,21 @@ class Recorder:
         }
         log.commands.append(("set_animation", "", umsgpack.packb(command)))
         title = f"blf-pin replay: {self.robot.name}, {self._t[-1]:.3g} s"
-        html = _replay_html([c[2] for c in log.commands], title)
+        readout = {
+            "t": [round(t, 9) for t in self._t],
+            "names": short_names(list(self.robot.joint_names)),
+            "ratio": np.round(np.array(self._ratio), 4).tolist(),
+            "stops": _RATIO_STOPS.tolist(),
+            "colours": [_css(c) for c in _RATIO_COLOURS],
+        }
+        html = _replay_html([c[2] for c in log.commands], title, readout)
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(html, encoding="utf-8")
         return path
+
+
+def _css(rgb: np.ndarray) -> list[int]:
+    return [int(round(255 * float(c))) for c in rgb]
 
 
 def _clip(path: str, fps: float, tracks: list[dict]) -> dict:
@@ -124,11 +136,29 @@ _REPLAY_TEMPLATE = """<!DOCTYPE html>
 <meta charset="utf-8">
 <title>{title}</title>
 <style>
-body {{ margin: 0; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+body {{ margin: 0; display: flex; height: 100vh; overflow: hidden; background: #fff;
+        font-family: sans-serif; color: #222; }}
+#blf-panel {{ flex: 0 0 auto; padding: 12px 14px; border-right: 1px solid #ddd; overflow-y: auto;
+              font-size: 14px; line-height: 1.4; }}
+#blf-time {{ font-size: 18px; font-weight: bold; font-variant-numeric: tabular-nums; margin-bottom: 10px;
+             white-space: nowrap; }}
+.blf-head {{ color: #555; margin-bottom: 4px; }}
+.blf-row {{ display: flex; align-items: center; gap: 8px; margin: 3px 0; white-space: nowrap; }}
+.blf-name {{ min-width: 5em; }}
+.blf-track {{ position: relative; width: 120px; height: 12px; background: #e6e6e6; }}
+.blf-track::after {{ content: ""; position: absolute; right: -2px; top: -3px; width: 3px; height: 18px;
+                     background: #880000; }}
+.blf-bar {{ display: block; height: 100%; width: 0; }}
+.blf-value {{ min-width: 3.2em; text-align: right; font-variant-numeric: tabular-nums; }}
+#meshcat-pane {{ flex: 1 1 auto; height: 100vh; overflow: hidden; position: relative; }}
 </style>
 </head>
 <body>
+<div id="blf-panel">
+<div id="blf-time">t = 0 s</div>
+<div class="blf-head">|e1| / k_q</div>
+<div id="blf-rows"></div>
+</div>
 <div id="meshcat-pane"></div>
 <script>
 {bundle}
@@ -146,16 +176,61 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     viewer.handle_command_bytearray(bytes);
   }}
 }})();
+(function () {{  // the readout panel: simulated time and |e1|/k_q of the frame shown
+  var data = {readout};
+  var rows = document.getElementById("blf-rows"), bars = [], values = [];
+  data.names.forEach(function (name) {{
+    var row = document.createElement("div"); row.className = "blf-row";
+    row.innerHTML = '<span class="blf-name"></span><span class="blf-track"><span class="blf-bar"></span></span>' +
+                    '<span class="blf-value"></span>';
+    row.firstChild.textContent = name;
+    rows.appendChild(row);
+    bars.push(row.querySelector(".blf-bar")); values.push(row.querySelector(".blf-value"));
+  }});
+  var clock = document.getElementById("blf-time"), end = data.t[data.t.length - 1], shown = -1;
+  function colour(r) {{  // the live viewer's colours: green, yellow from 0.6, red from 0.9
+    var st = data.stops, c = data.colours, k = 0;
+    r = Math.min(Math.max(r, 0), 1);
+    if (r >= st[st.length - 1]) return "rgb(" + c[c.length - 1].join(",") + ")";
+    while (r > st[k + 1]) k++;
+    var f = (r - st[k]) / (st[k + 1] - st[k]), m = [0, 1, 2].map(function (i) {{
+      return Math.round(c[k][i] + f * (c[k + 1][i] - c[k][i])); }});
+    return "rgb(" + m.join(",") + ")";
+  }}
+  function frameAt(time) {{  // the last recorded frame at or before `time`
+    var lo = 0, hi = data.t.length - 1;
+    while (lo < hi) {{ var mid = (lo + hi + 1) >> 1; if (data.t[mid] <= time + 1e-9) lo = mid; else hi = mid - 1; }}
+    return lo;
+  }}
+  function update() {{
+    var actions = viewer.animator.actions, time = 0;
+    for (var a = 0; a < actions.length; a++) time = Math.max(time, actions[a].time);
+    var i = frameAt(time);
+    clock.textContent = "t = " + time.toFixed(2) + " s / " + end.toFixed(2) + " s";
+    if (i !== shown) {{
+      shown = i;
+      data.ratio[i].forEach(function (r, j) {{
+        bars[j].style.width = (100 * Math.min(r, 1)) + "%";
+        bars[j].style.background = colour(r);
+        values[j].textContent = r.toFixed(2);
+      }});
+    }}
+    window.requestAnimationFrame(update);
+  }}
+  update();
+}})();
 </script>
 </body>
 </html>
 """
 
 
-def _replay_html(commands: list[bytes], title: str) -> str:
-    """One self-contained page: meshcat's bundle inlined, then the commands (base64 msgpack)."""
+def _replay_html(commands: list[bytes], title: str, readout: dict) -> str:
+    """One self-contained page: meshcat's bundle inlined, then the commands (base64 msgpack) and
+    the readout panel's data."""
     bundle = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
     bundle = bundle.replace("</script", "<\\/script")  # cannot end the inline script early
     lines = ",\n".join(f'"{base64.b64encode(c).decode("ascii")}"' for c in commands)
     safe_title = title.replace("&", "&amp;").replace("<", "&lt;")
-    return _REPLAY_TEMPLATE.format(title=safe_title, bundle=bundle, commands=lines)
+    data = json.dumps(readout, allow_nan=False).replace("</", "<\\/")
+    return _REPLAY_TEMPLATE.format(title=safe_title, bundle=bundle, commands=lines, readout=data)

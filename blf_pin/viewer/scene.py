@@ -85,17 +85,19 @@ class _CommandLog:
 class _Scene:
     """The static part of the scene and the per-frame transforms of its moving nodes.
 
-    Moving nodes, in this order: robot joints (n), ghost joints (n), readout bars (n).
+    Moving nodes, in this order: robot joints (n), ghost joints (n), then with `readout` the
+    readout bars (n). The replay draws its readout in HTML instead (readout=False).
     """
 
-    def __init__(self, robot: RobotModel, vis: meshcat.Visualizer, frame: np.ndarray | None = None) -> None:
+    def __init__(self, robot: RobotModel, vis: meshcat.Visualizer, frame: np.ndarray | None = None, *,
+                 readout: bool = True) -> None:
         self.robot = robot
         n = self.n = robot.n
         vis["blf"].delete()
         robot.load_meshcat_visuals(vis, ROBOT)
         robot.load_meshcat_visuals(vis, GHOST, rgba=GHOST_RGBA, moving_only=True)
         names = [p.rsplit("/", 1)[-1] for p in robot.meshcat_node_names("")]
-        self.bar_paths = [f"{READOUT}/{name}/bar" for name in names]
+        self.bar_paths = [f"{READOUT}/{name}/bar" for name in names] if readout else []
         self.paths = [*robot.meshcat_node_names(ROBOT), *robot.meshcat_node_names(GHOST), *self.bar_paths]
 
         # Layout in the x-z plane (the camera looks along +y): the box around the visuals'
@@ -107,32 +109,40 @@ class _Scene:
         margin = 0.08 * float(np.max(hi - lo)) + 0.02  # [m]
         x0, x1 = lo[0] - margin, hi[0] + margin
         z0, z1 = lo[2] - margin, hi[2] + margin
+        top = z1
+        if readout:
+            # Readouts above: per joint a label, then a track whose full length is the bound;
+            # sized on the larger side of the arm's box, so that a tall arm's labels stay legible.
+            size = max(x1 - x0, z1 - z0)
+            bar_h = self.bar_h = 0.035 * size
+            row = 1.8 * bar_h
+            label_w = 0.3 * size
+            self.bar_len = 0.62 * size
+            self.bar_x = x0 + label_w + 0.02 * size
+            x1 = max(x1, self.bar_x + self.bar_len + 0.02 * size)
+            top = z1 + row * (n + 1)
+            self.bar_z = [top - row * (j + 1.5) for j in range(n)]
+            labels = [(READOUT + "/header", "|e1| / k_q", top - 0.5 * row, self.bar_x + 0.5 * label_w)]
+            for j, (name, text) in enumerate(zip(names, short_names(names), strict=True)):
+                node = vis[f"{READOUT}/{name}"]
+                z = self.bar_z[j]
+                node["track"].set_object(mg.Box([self.bar_len, 0.002, 1.3 * bar_h]),
+                                         mg.MeshBasicMaterial(color=0xE6E6E6))
+                node["track"].set_transform(_translation(self.bar_x + self.bar_len / 2, 0.01, z))
+                node["limit"].set_object(mg.Box([0.006 * size, 0.004, 1.6 * bar_h]),
+                                         mg.MeshBasicMaterial(color=0x880000))
+                node["limit"].set_transform(_translation(self.bar_x + self.bar_len, 0.0, z))
+                node["bar"].set_object(mg.Box([1.0, 0.01, bar_h]), mg.MeshBasicMaterial(color=_hex(ratio_colour(0.0))))
+                labels.append((f"{READOUT}/{name}/label", text, z, x0 + label_w / 2))
+            for path, text, z, x in labels:
+                # meshcat's "_text" texture: a 256 x 256 canvas, the text centred and shrunk to fit.
+                texture = mg.GenericTexture({"type": "_text", "text": text, "font_size": 48,
+                                             "font_face": "sans-serif"})
+                material = mg.MeshBasicMaterial(map=texture, transparent=True, depthWrite=False)
+                vis[path].set_object(_Plane(label_w, label_w), material)
+                # The text sits on the canvas' middle line: lower the plane to centre the glyphs.
+                vis[path].set_transform(_translation(x, 0.0, z - 0.055 * label_w) @ _rot_x(math.pi / 2))  # faces -y
         width = x1 - x0
-        # Readouts above: per joint a label, then a track whose full length is the bound.
-        bar_h = self.bar_h = 0.03 * width
-        row = 1.8 * bar_h
-        label_w = 0.26 * width
-        self.bar_len = 0.62 * width
-        self.bar_x = x0 + label_w + 0.02 * width
-        top = z1 + row * (n + 1)
-        self.bar_z = [top - row * (j + 1.5) for j in range(n)]
-        labels = [(READOUT + "/header", "|e1| / k_q", top - 0.5 * row, self.bar_x + 0.5 * label_w)]
-        for j, name in enumerate(names):
-            node = vis[f"{READOUT}/{name}"]
-            z = self.bar_z[j]
-            node["track"].set_object(mg.Box([self.bar_len, 0.002, 1.3 * bar_h]), mg.MeshBasicMaterial(color=0xE6E6E6))
-            node["track"].set_transform(_translation(self.bar_x + self.bar_len / 2, 0.01, z))
-            node["limit"].set_object(mg.Box([0.006 * width, 0.004, 1.6 * bar_h]), mg.MeshBasicMaterial(color=0x880000))
-            node["limit"].set_transform(_translation(self.bar_x + self.bar_len, 0.0, z))
-            node["bar"].set_object(mg.Box([1.0, 0.01, bar_h]), mg.MeshBasicMaterial(color=_hex(ratio_colour(0.0))))
-            labels.append((f"{READOUT}/{name}/label", name, z, x0 + label_w / 2))
-        for path, text, z, x in labels:
-            # meshcat's "_text" texture: a 256 x 256 canvas, the text centred and shrunk to fit.
-            texture = mg.GenericTexture({"type": "_text", "text": text, "font_size": 40, "font_face": "sans-serif"})
-            material = mg.MeshBasicMaterial(map=texture, transparent=True, depthWrite=False)
-            vis[path].set_object(_Plane(label_w, label_w), material)
-            # The text sits on the canvas' middle line: lower the plane to centre the glyphs.
-            vis[path].set_transform(_translation(x, 0.0, z - 0.055 * label_w) @ _rot_x(math.pi / 2))  # faces -y
 
         # Background, grid and axes off; camera looking along +y at the centre of the layout.
         vis["/Background"].set_property("top_color", list(BACKGROUND))
@@ -155,16 +165,18 @@ class _Scene:
         camera.set_property("position", [0.0, 0.0, float(dist)])
 
         self._bar = np.tile(np.eye(4), (n, 1, 1))
-        for j in range(n):
+        for j in range(n if readout else 0):
             self._bar[j, 2, 3] = self.bar_z[j]
 
     def transforms(
         self, q: np.ndarray, xd: np.ndarray, ratio: Sequence[float] | np.ndarray, out: np.ndarray
     ) -> np.ndarray:
-        """Fill out (3n x 4 x 4): robot joints at q, ghost joints at xd, bars at the ratios."""
+        """Fill out (len(paths) x 4 x 4): robot joints at q, ghost joints at xd, bars at the ratios."""
         n = self.n
         self.robot.compute_joint_placements(q, out[:n])
         self.robot.compute_joint_placements(xd, out[n : 2 * n])
+        if not self.bar_paths:
+            return out
         for j, r in enumerate(ratio):
             length = max(min(float(r), 1.0), 1e-3) * self.bar_len  # a scale of 0 is singular
             bar = out[2 * n + j]
@@ -172,6 +184,20 @@ class _Scene:
             bar[0, 0] = length
             bar[0, 3] = self.bar_x + 0.5 * length
         return out
+
+
+def short_names(names: Sequence[str]) -> list[str]:
+    """Joint names without the prefix they all share up to an underscore ("panda_joint1" ->
+    "joint1"), when that leaves them distinct and non-empty: shorter labels, larger glyphs."""
+    if len(names) < 2:
+        return list(names)
+    common = names[0]
+    for name in names[1:]:
+        while not name.startswith(common):
+            common = common[:-1]
+    cut = common.rfind("_") + 1
+    short = [name[cut:] for name in names]
+    return short if cut and all(short) and len(set(short)) == len(short) else list(names)
 
 
 class _Plane(mg.Geometry):
