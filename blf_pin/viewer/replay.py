@@ -66,7 +66,8 @@ class Recorder:
         path = Path(path)
         log = _CommandLog()
         vis = meshcat.Visualizer(window=log)
-        scene = _Scene(self.robot, vis, np.vstack([self._q, self._xd]), readout=False)
+        # the pane beside the panel: about square in an 800 x 600 window, wider in a larger one
+        scene = _Scene(self.robot, vis, np.vstack([self._q, self._xd]), readout=False, aspect=0.95)
         n, k = self.robot.n, len(self._t)
         frames = np.empty((k, 2 * n, 4, 4))
         for i in range(k):
@@ -138,14 +139,14 @@ _REPLAY_TEMPLATE = """<!DOCTYPE html>
 <style>
 body {{ margin: 0; display: flex; height: 100vh; overflow: hidden; background: #fff;
         font-family: sans-serif; color: #222; }}
-#blf-panel {{ flex: 0 0 auto; padding: 12px 14px; border-right: 1px solid #ddd; overflow-y: auto;
+#blf-panel {{ flex: 0 0 auto; padding: 10px 12px; border-right: 1px solid #ddd; overflow-y: auto;
               font-size: 14px; line-height: 1.4; }}
 #blf-time {{ font-size: 18px; font-weight: bold; font-variant-numeric: tabular-nums; margin-bottom: 10px;
              white-space: nowrap; }}
 .blf-head {{ color: #555; margin-bottom: 4px; }}
 .blf-row {{ display: flex; align-items: center; gap: 8px; margin: 3px 0; white-space: nowrap; }}
-.blf-name {{ min-width: 5em; }}
-.blf-track {{ position: relative; width: 120px; height: 12px; background: #e6e6e6; }}
+.blf-name {{ min-width: 4.5em; }}
+.blf-track {{ position: relative; width: 100px; height: 12px; background: #e6e6e6; }}
 .blf-track::after {{ content: ""; position: absolute; right: -2px; top: -3px; width: 3px; height: 18px;
                      background: #880000; }}
 .blf-bar {{ display: block; height: 100%; width: 0; }}

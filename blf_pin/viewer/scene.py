@@ -86,11 +86,12 @@ class _Scene:
     """The static part of the scene and the per-frame transforms of its moving nodes.
 
     Moving nodes, in this order: robot joints (n), ghost joints (n), then with `readout` the
-    readout bars (n). The replay draws its readout in HTML instead (readout=False).
+    readout bars (n). The replay draws its readout in HTML instead (readout=False). The camera
+    frames the layout in a pane of width/height `aspect` or wider.
     """
 
     def __init__(self, robot: RobotModel, vis: meshcat.Visualizer, frame: np.ndarray | None = None, *,
-                 readout: bool = True) -> None:
+                 readout: bool = True, aspect: float = 4.0 / 3.0) -> None:
         self.robot = robot
         n = self.n = robot.n
         vis["blf"].delete()
@@ -152,7 +153,7 @@ class _Scene:
         cx, cy, cz = 0.5 * (x0 + x1), 0.5 * (lo[1] + hi[1]), 0.5 * (z0 + top)
         half_h, half_w = 0.5 * (top - z0), 0.5 * width
         tan = math.tan(math.radians(CAMERA_FOV / 2))
-        dist = 1.05 * max(half_h / tan, half_w / (tan * 4.0 / 3.0))  # fits a 4:3 or wider pane
+        dist = 1.05 * max(half_h / tan, half_w / (tan * aspect))  # fits a pane of that aspect or wider
         dist += cy - lo[1] + margin  # from the front of the box, not its middle
         # meshcat's orbit controls look at the world origin whatever /Cameras/default's
         # transform: move the scene so that the centre of the layout is at the origin, and
