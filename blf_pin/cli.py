@@ -138,6 +138,7 @@ def _cmd_check(args) -> int:
 def _cmd_run(args) -> int:
     from .output import write_run
     from .progress import progress_callbacks
+    from .result import ordinal
     from .scenario import dump_resolved
     from .simulate import run
 
@@ -183,7 +184,7 @@ def _cmd_run(args) -> int:
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
           f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {run_status(result)}")
     print(metrics_table(metrics))
-    rows = f", every {args.log_every}th step: {metrics['csv_rows']} rows" if args.log_every > 1 else ""
+    rows = f", every {ordinal(args.log_every)} step: {metrics['csv_rows']} rows" if args.log_every > 1 else ""
     print(f"wrote {out}/ ({', '.join(p.name for p in written)}{rows})")
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)

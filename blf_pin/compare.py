@@ -23,7 +23,9 @@ and its first breach is recorded. Per joint j the comparison reports
 t_kq0 is the issue's "time to enter and stay within 5% of the bound's initial value"; it
 is 0 whenever 0.05 k_q(0) exceeds every error, e.g. with k_q = 1e8 in case 3, where t_e0
 (settling to 5% of the initial error) is the meaningful one. Both are None ("never") when
-the last logged sample is outside, or the run stopped early. The row `all` aggregates the
+the last logged sample is outside, or the run stopped early; t_e0 is None ("n/a") on a joint
+that starts on its reference (e1(0) = 0: no band to settle into), and `all` takes the
+joints where it applies. The row `all` aggregates the
 joints: max of maxima, times and margins; rms over all joints; sum of the effort integrals.
 """
 
@@ -93,6 +95,7 @@ class Row:
     breach_by: float | None  # |e1| - k_q at the first breach [rad]
     stopped_at: float | None  # [s], the last logged time when the run stopped early
     failure: str | None  # why a run failed other than by a breach (non-finite values)
+    abs_e1_0: float | None = None  # |e1(0)| [rad] (max over joints for `all`); 0: t_e0 does not apply
 
 
 def _rms(x: np.ndarray) -> float | None:
@@ -136,11 +139,16 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
             t_within_5pct_kq0=settling_time(t, e1, SETTLE_FRACTION * kq0) if done and math.isfinite(kq0) else None,
             t_within_5pct_e1_0=settling_time(t, e1, SETTLE_FRACTION * e0) if done and e0 > 0 else None,
             min_margin=_finite_min(margin[:, j]),
+            abs_e1_0=e0 if result.steps else None,
         ))
     n = len(rows)
 
     def agg(attr: str, how: str) -> float | None:
         vals = [getattr(r, attr) for r in rows]
+        if attr == "t_within_5pct_e1_0":  # over the joints it applies to (e1(0) != 0)
+            vals = [v for v, r in zip(vals, rows, strict=True) if r.abs_e1_0 != 0.0]
+            if not vals:
+                return None
         if any(v is None for v in vals):
             return None
         if how == "max":
@@ -161,6 +169,7 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
         t_within_5pct_kq0=agg("t_within_5pct_kq0", "max"),
         t_within_5pct_e1_0=agg("t_within_5pct_e1_0", "max"),
         min_margin=agg("min_margin", "min"),
+        abs_e1_0=None if any(r.abs_e1_0 is None for r in rows) else max(r.abs_e1_0 for r in rows),
     ))
     return tuple(rows)
 
@@ -299,6 +308,8 @@ def _cell(row: Row, attr: str | None, fmt: str) -> str:
     value = getattr(row, attr)
     if fmt == "b":
         return "yes" if value else "NO"
+    if value is None and attr == "t_within_5pct_e1_0" and row.abs_e1_0 == 0.0:
+        return "n/a"  # e1(0) = 0: "5% of the initial error" is no band at all
     if value is None:
         return "never" if attr.startswith("t_within") else "-"
     return format(value, fmt)
@@ -318,7 +329,8 @@ def notes(c: Comparison) -> list[str]:
         f"Same scenario ({c.scenario}), gains, observer and disturbance for every barrier; one row per "
         "barrier aggregates the joints (max of maxima, times and margins; rms over joints; sum of efforts).",
         "t in 5% k_q(0): first t after which |e1| <= 0.05 k_q(0) and until the end of the run (0 when "
-        "k_q is huge, e.g. 1e8); t in 5% |e1(0)|: the same against 5% of the initial error; 'never': not by the end.",
+        "k_q is huge, e.g. 1e8); t in 5% |e1(0)|: the same against 5% of the initial error ('n/a' where e1(0) = 0; "
+        "`all` over the joints where it applies); 'never': not by the end.",
         "min margin = min over t of k_q - |e1| (negative: the bound was exceeded by that much).",
     ]
     for b, r in zip(c.barriers, c.results, strict=True):

@@ -72,7 +72,8 @@ class SimResult:
 
     @property
     def completed(self) -> bool:
-        return self.failure is None and self.steps == self.planned_steps
+        """No failure, and the last logged step is the last planned one (t = k dt)."""
+        return self.failure is None and self.steps > 0 and round(float(self.t[-1]) / self.dt) + 1 == self.planned_steps
 
     @property
     def breach(self) -> ConstraintBreach | None:
@@ -106,7 +107,7 @@ class SimResult:
             return "failed"
         if self.first_breach is not None:
             return "completed, bound breached"
-        return "completed" if self.steps == self.planned_steps else "incomplete"
+        return "completed" if self.completed else "incomplete"
 
     @property
     def warnings(self) -> list[str]:
@@ -138,8 +139,14 @@ class SimResult:
             b = self.breach
             if b is not None and (self.failure is None or b is self.failure):
                 where += f" ({b.joint}: |e1| = {abs(b.e1):.3g} >= k_q = {b.k_q:.3g})"
-        steps = f"{self.steps}" if self.steps == self.planned_steps else f"{self.steps}/{self.planned_steps}"
-        return f"<SimResult {self.name!r}: {self.n} joints, {steps} steps of {self.dt:g} s, {self.status}{where}>"
+        every = self.extra.get("every", 1)
+        if every > 1:
+            steps = f"{self.steps} rows (every {ordinal(every)} of {self.planned_steps} steps of {self.dt:g} s)"
+        elif self.steps == self.planned_steps:
+            steps = f"{self.steps} steps of {self.dt:g} s"
+        else:
+            steps = f"{self.steps}/{self.planned_steps} steps of {self.dt:g} s"
+        return f"<SimResult {self.name!r}: {self.n} joints, {steps}, {self.status}{where}>"
 
     # ------------------------------------------------------------------ metrics
     def metrics(self, *, transient: float = 5.0) -> dict[str, Any]:
@@ -209,7 +216,8 @@ class SimResult:
         rows = np.arange(0, self.steps, int(n))
         if rows[-1] != self.steps - 1:
             rows = np.append(rows, self.steps - 1)
-        return replace(self, t=self.t[rows], extra=dict(self.extra), **{s: getattr(self, s)[rows] for s in SIGNALS})
+        extra = dict(self.extra, every=int(n) * self.extra.get("every", 1))
+        return replace(self, t=self.t[rows], extra=extra, **{s: getattr(self, s)[rows] for s in SIGNALS})
 
     def to_dataframe(self, *, flat: bool = False) -> pandas.DataFrame:
         """Every logged signal as a pandas DataFrame indexed by time t [s].
@@ -240,6 +248,12 @@ class SimResult:
         from . import plots
 
         return plots.plot_result(self, which, path=path)
+
+
+def ordinal(n: int) -> str:
+    """1st, 2nd, 3rd, 4th, ..., 11th, 12th, 13th, ..., 21st."""
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
 
 
 def _max(x: np.ndarray) -> float | None:
