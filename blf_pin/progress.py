@@ -10,6 +10,8 @@ a notebook), unless forced.
 
 from __future__ import annotations
 
+import io
+import os
 import sys
 import time
 from typing import IO
@@ -22,7 +24,7 @@ LOOKS_PER_SECOND = 10.0  # wall-clock looks (and bar refreshes) per second of wa
 SETTLE = 0.25  # [s] of wall time measured before deciding whether the run is long
 _NEVER = sys.maxsize
 
-_FORMAT = ("{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} steps, {postfix} "
+_FORMAT = ("{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} steps{postfix} "
            "[{elapsed} elapsed, ETA {remaining}, {rate_fmt}]")
 
 
@@ -31,6 +33,15 @@ def _is_terminal(stream: IO[str]) -> bool:
         return bool(stream.isatty())
     except (AttributeError, ValueError):  # no isatty, or closed
         return False
+
+
+def _size(stream: IO[str]) -> tuple[int, int]:
+    """The terminal's (columns, lines), 0 where it does not say."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+    except (AttributeError, ValueError, OSError, io.UnsupportedOperation):
+        return 0, 0
+    return size.columns, size.lines
 
 
 class ProgressBar:
@@ -91,8 +102,12 @@ class ProgressBar:
     def _open(self, step: int) -> None:
         from tqdm import tqdm
 
+        # follow the terminal's size, unless it reports none (a bare pty, where tqdm would hide
+        # the bar as "below the screen"): then 100 x 24
+        sized = min(_size(self.file)) > 0
         self._bar = tqdm(total=self.total, initial=step + 1, desc=f"{self.name}: " if self.name else "",
-                         unit=" steps", unit_scale=True, file=self.file, leave=False, dynamic_ncols=True,
+                         unit=" steps", unit_scale=True, file=self.file, leave=False, dynamic_ncols=sized,
+                         ncols=None if sized else 100, nrows=None if sized else 24,
                          mininterval=1.0 / LOOKS_PER_SECOND, bar_format=_FORMAT, postfix="t = 0 s")
         self.shown = True
 
