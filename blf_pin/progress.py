@@ -18,8 +18,6 @@ from typing import IO
 
 import numpy as np
 
-from .exceptions import MissingDependency
-
 LOOKS_PER_SECOND = 10.0  # wall-clock looks (and bar refreshes) per second of wall time
 SETTLE = 0.25  # [s] of wall time measured before deciding whether the run is long
 _NEVER = sys.maxsize
@@ -65,11 +63,6 @@ class ProgressBar:
         self._stride = 64
         self._start_step = 0
         self._t0 = 0.0
-        if self.enabled:
-            try:
-                import tqdm  # noqa: F401
-            except ImportError:
-                raise MissingDependency("the progress bar needs tqdm: pip install 'blf-pin[progress]'") from None
 
     def __call__(self, step: int, t: float, q: np.ndarray, xd: np.ndarray, e1: np.ndarray, kq: np.ndarray) -> None:
         if step < self._next:  # every step but ~10 per second of wall time
