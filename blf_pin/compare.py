@@ -169,7 +169,7 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
         t_within_5pct_kq0=agg("t_within_5pct_kq0", "max"),
         t_within_5pct_e1_0=agg("t_within_5pct_e1_0", "max"),
         min_margin=agg("min_margin", "min"),
-        abs_e1_0=None if any(r.abs_e1_0 is None for r in rows) else max(r.abs_e1_0 for r in rows),
+        abs_e1_0=agg("abs_e1_0", "max"),
     ))
     return tuple(rows)
 

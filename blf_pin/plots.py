@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
@@ -130,11 +131,11 @@ def _finish(fig: Figure, axes: np.ndarray, *, ncol: int | None = None) -> None:
     """
     for ax in axes[-1]:
         ax.set_xlabel("t [s]", fontsize=9)
-    handles: dict[str, object] = {}
+    handles: dict[str, Artist] = {}
     for ax in axes.flat:
         for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, h)
-    title = fig.get_label()
+    title = str(fig.get_label())
     if len(handles) < 2:  # one signal: the y labels say what it is
         fig.suptitle(title, fontsize=11)
         return
@@ -391,8 +392,8 @@ def _split_of(results: dict[str, SimResult], attr: str) -> tuple[float, tuple[fl
     t_end = float(longest.t[-1]) if longest.steps else 0.0
     if attr == "e1":
         return t_end, None
-    splits = [transient_split(r.t, getattr(r, attr)) for r in results.values() if r.steps == longest.steps]
-    splits = [s for s in splits if s is not None]
+    found = [transient_split(r.t, getattr(r, attr)) for r in results.values() if r.steps == longest.steps]
+    splits = [s for s in found if s is not None]
     if not splits:
         return t_end, None
     return t_end, (max(s[0] for s in splits), max(s[1] for s in splits))
