@@ -35,7 +35,7 @@ _ROW = 1.75  # [in] per joint row
 _HEAD = 0.9  # [in] for the title and the legend
 UNCONSTRAINED = 1e6  # [rad] a bound this large is not drawn (k_q = 1e8 or inf: case 3)
 OFF_SCALE = 3.0  # a bound wider than 3x the span of the data it bounds is not drawn, but noted
-DOMINANCE = 3.0  # a transient "dwarfs" the rest when its peak exceeds 3x the rest's peak
+DOMINANCE = 2.0  # a transient "dwarfs" the rest when its peak exceeds twice the rest's peak
 _STYLES = ("-", "--", ":", "-.")
 FIGURES = ("tracking", "position_error", "velocity_error", "torque", "disturbance")
 ALIASES = {"q": "tracking", "e1": "position_error", "e2": "velocity_error", "tau": "torque", "f": "disturbance"}
