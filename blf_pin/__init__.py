@@ -3,6 +3,8 @@
     import blf_pin
     result = blf_pin.run(blf_pin.load_scenario("scenarios/paper_case2.yaml"))
     result.e1, result.metrics()["constraint_satisfied"]
+    faster = blf_pin.load_scenario("scenarios/paper_case2.yaml", overrides={"controller.K2": 40})
+    shorter = faster.replace(duration=5.0)  # validated again, as a file would be
 
 The viewer (`blf_pin.viewer`) is optional and not imported here.
 """
@@ -22,9 +24,10 @@ from .exceptions import (
 )
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
+from .overrides import apply_overrides
 from .result import SimResult
 from .runner import run
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import Bound, Disturbance, Sinusoid
 from .simulate import Plant, simulate
 
@@ -34,5 +37,6 @@ __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
     "Disturbance", "ImprovedLog", "Interrupted", "Log", "MissingDependency", "ModelError", "NonlinearObserver",
     "Plant", "Quadratic", "RobotModel", "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid",
-    "Tan", "load_robot", "load_scenario", "make_barrier", "run", "run_comparison", "simulate",
+    "Tan", "apply_overrides", "load_robot", "load_scenario", "make_barrier", "run", "run_comparison",
+    "scenario_from_dict", "simulate",
 ]

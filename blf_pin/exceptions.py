@@ -72,4 +72,8 @@ class MissingDependency(BlfError, ImportError):
 
 
 class BlfWarning(UserWarning):
-    """Warnings of blf-pin (scenario and run)."""
+    """A problem that does not prevent a run (e.g. gains outside eq. 37's sufficient condition).
+
+    Emitted with warnings.warn; the scenario keeps its own in `scenario.warnings`, a run's
+    result in `result.warnings`.
+    """
