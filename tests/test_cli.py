@@ -195,11 +195,13 @@ def test_ctrl_c_keeps_what_was_computed(tmp_path):
     assert "simulating" in proc.stdout.readline()  # printed just before the loop starts
     time.sleep(1.5)
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    stdout, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted at t =" in err
+    assert "INTERRUPTED at t =" in stdout and "constraint satisfied" not in stdout  # the summary line
     m = json.loads((out / "metrics.json").read_text())
     assert m["completed"] is False and 0 < m["steps"] < 400_001
+    assert m["status"] == "interrupted" and m["constraint_satisfied"] is None
     rows = (out / "trajectory.csv").read_text().count("\n") - 1
     assert rows == m["steps"]
 
