@@ -109,8 +109,8 @@ def _figure(rows: int, columns: Sequence[float], title: str, *, width: float = _
     for ax in axes.flat:
         ax.grid(True, lw=0.4, alpha=0.35)
         ax.tick_params(labelsize=8)
-        formatter = ScalarFormatter(useMathText=True)
-        formatter.set_powerlimits((-2, 4))  # 2e-4 as 2 x 10^-4, like 5e-5: one style per figure
+        formatter = ScalarFormatter(useMathText=False)
+        formatter.set_powerlimits((-2, 4))  # 2e-4 as 2 and "1e-4" above the axis, like 5e-5: one style
         ax.yaxis.set_major_formatter(formatter)
     return fig, axes
 
