@@ -100,12 +100,15 @@ def _own_scale(ax: Axes, data: Sequence[np.ndarray], t: Sequence[np.ndarray], se
 
 
 def _figure(rows: int, columns: Sequence[float], title: str, *, width: float = _WIDTH) -> tuple[Figure, np.ndarray]:
-    """A constrained-layout figure of rows x len(columns) axes (width ratios `columns`), x shared
-    per column."""
-    fig = Figure(figsize=(width, _HEAD + _ROW * rows), layout="constrained", dpi=_DPI)
-    axes = fig.subplots(rows, len(columns), sharex="col", squeeze=False,
-                        gridspec_kw={"width_ratios": list(columns)})
+    """A constrained-layout figure of rows x len(columns) axes (width ratios `columns`), one time
+    axis per column (_finish gives a column one x range and labels only its bottom axes: the
+    same as sharex, without matplotlib comparing every sibling's tick labels at each layout
+    pass, which costs more than the drawing at 7 joints)."""
+    fig = Figure(figsize=(width, _HEAD + _ROW * rows), dpi=_DPI)
+    axes = fig.subplots(rows, len(columns), squeeze=False, gridspec_kw={"width_ratios": list(columns)})
     fig.set_label(title)  # drawn by _finish, as the title of the figure's legend
+    for ax in axes[:-1].flat:
+        ax.tick_params(labelbottom=False)
     for ax in axes.flat:
         ax.grid(True, lw=0.4, alpha=0.35)
         ax.tick_params(labelsize=8)
@@ -126,9 +129,15 @@ def _window_titles(axes: np.ndarray, windows: list[Window]) -> None:
 def _finish(fig: Figure, axes: np.ndarray, *, ncol: int | None = None) -> None:
     """x labels on the bottom row; the title and one legend for the figure, above the axes.
 
-    The title is the legend's title: constrained layout keeps a suptitle and an `outside`
-    figure legend apart by neither, but places a legend (and its title) clear of the axes.
+    The title is the legend's title (one block at the top of the figure), and the axes are
+    laid out (tight_layout) in the space below it: the same result as constrained layout at
+    half its cost (one pass instead of two, and no dry-run draw before saving).
     """
+    for column in axes.T:
+        lo = min(ax.get_xlim()[0] for ax in column)
+        hi = max(ax.get_xlim()[1] for ax in column)
+        for ax in column:
+            ax.set_xlim(lo, hi)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]", fontsize=9)
     handles: dict[str, Artist] = {}
@@ -136,13 +145,20 @@ def _finish(fig: Figure, axes: np.ndarray, *, ncol: int | None = None) -> None:
         for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, h)
     title = str(fig.get_label())
+    renderer = fig._get_renderer()  # type: ignore[attr-defined]  # (Agg, the one savefig uses for PNG)
+    edge = 1.0 - 0.08 / fig.get_figheight()  # 0.08 in below the top edge
+    head: Artist
     if len(handles) < 2:  # one signal: the y labels say what it is
-        fig.suptitle(title, fontsize=11)
-        return
-    ncol = ncol or (len(handles) if len(handles) <= 6 else (len(handles) + 1) // 2)
-    legend = fig.legend(list(handles.values()), list(handles), loc="outside upper center", fontsize=8, frameon=False,
-                        ncols=ncol, title=title, title_fontsize=11, alignment="center")
-    legend.get_title().set_multialignment("center")
+        head = fig.suptitle(title, fontsize=11, y=edge, va="top")
+    else:
+        ncol = ncol or (len(handles) if len(handles) <= 6 else (len(handles) + 1) // 2)
+        head = legend = fig.legend(list(handles.values()), list(handles), loc="upper center", bbox_to_anchor=(0.5, edge),
+                          fontsize=8, frameon=False, ncols=ncol, title=title, title_fontsize=11, alignment="center",
+                          borderaxespad=0.3)
+        legend.get_title().set_multialignment("center")
+    # the axes below the title and legend: tight_layout in the rest of the figure (one pass)
+    top = head.get_window_extent(renderer).y0 / fig.bbox.height
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, top), pad=0.5, h_pad=0.6, w_pad=0.8)
 
 
 def _rows(t: np.ndarray, window: Window) -> slice:
