@@ -152,9 +152,9 @@ def _finish(fig: Figure, axes: np.ndarray, *, ncol: int | None = None) -> None:
         head = fig.suptitle(title, fontsize=11, y=edge, va="top")
     else:
         ncol = ncol or (len(handles) if len(handles) <= 6 else (len(handles) + 1) // 2)
-        head = legend = fig.legend(list(handles.values()), list(handles), loc="upper center", bbox_to_anchor=(0.5, edge),
-                          fontsize=8, frameon=False, ncols=ncol, title=title, title_fontsize=11, alignment="center",
-                          borderaxespad=0.3)
+        head = legend = fig.legend(list(handles.values()), list(handles), loc="upper center",
+                                   bbox_to_anchor=(0.5, edge), fontsize=8, frameon=False, ncols=ncol, title=title,
+                                   title_fontsize=11, alignment="center", borderaxespad=0.3)
         legend.get_title().set_multialignment("center")
     # the axes below the title and legend: tight_layout in the rest of the figure (one pass)
     top = head.get_window_extent(renderer).y0 / fig.bbox.height
