@@ -3,8 +3,8 @@
 Every `plot_*` function returns its `matplotlib.figure.Figure` and writes a PNG only when
 given a path; `plot_run` and `plot_comparison` write a whole set into a folder. Figures are
 made without pyplot (no global backend switch: a notebook keeps its own, and nothing
-accumulates in pyplot's registry), with constrained layout: the title, the legend (one per
-figure, above the axes, never on the data) and the axes never overlap.
+accumulates in pyplot's registry). The title and the legend (one per figure) sit above the
+axes, which are laid out below them: neither covers data, and they never overlap.
 
 Layout: one row per joint. A signal whose first steps dwarf the rest of the run (e2 and tau
 at t = 0, where the initial error meets the gains) is drawn in two panels per joint: the
@@ -100,13 +100,12 @@ def _own_scale(ax: Axes, data: Sequence[np.ndarray], t: Sequence[np.ndarray], se
 
 
 def _figure(rows: int, columns: Sequence[float], title: str, *, width: float = _WIDTH) -> tuple[Figure, np.ndarray]:
-    """A constrained-layout figure of rows x len(columns) axes (width ratios `columns`), one time
-    axis per column (_finish gives a column one x range and labels only its bottom axes: the
+    """A figure of rows x len(columns) axes (width ratios `columns`), one time axis per column (_finish gives a column one x range and labels only its bottom axes: the
     same as sharex, without matplotlib comparing every sibling's tick labels at each layout
     pass, which costs more than the drawing at 7 joints)."""
     fig = Figure(figsize=(width, _HEAD + _ROW * rows), dpi=_DPI)
     axes = fig.subplots(rows, len(columns), squeeze=False, gridspec_kw={"width_ratios": list(columns)})
-    fig.set_label(title)  # drawn by _finish, as the title of the figure's legend
+    fig.set_label(title)  # drawn by _finish, above the axes (as the title of the figure's legend)
     for ax in axes[:-1].flat:
         ax.tick_params(labelbottom=False)
     for ax in axes.flat:
