@@ -16,6 +16,7 @@ from .exceptions import (
     BlfError,
     BlfWarning,
     ConstraintBreach,
+    InputTypeError,
     Interrupted,
     MissingDependency,
     ModelError,
@@ -33,10 +34,20 @@ from .simulate import Plant, simulate
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    """`sweep` and `load_sweep` (blf_pin.study), imported on first use: `blf-pin run` does not load them."""
+    if name in ("sweep", "load_sweep"):
+        from . import study
+
+        return getattr(study, name)
+    raise AttributeError(f"module 'blf_pin' has no attribute {name!r}")
+
+
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
-    "Disturbance", "ImprovedLog", "Interrupted", "Log", "MissingDependency", "ModelError", "NonlinearObserver",
-    "Plant", "Quadratic", "RobotModel", "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid",
-    "Tan", "apply_overrides", "load_robot", "load_scenario", "make_barrier", "run", "run_comparison",
-    "scenario_from_dict", "simulate",
+    "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "MissingDependency", "ModelError",
+    "NonlinearObserver", "Plant", "Quadratic", "RobotModel", "Scenario", "ScenarioError", "SimResult",
+    "SimulationError", "Sinusoid", "Tan", "apply_overrides", "load_robot", "load_scenario", "load_sweep",
+    "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate", "sweep",
 ]

@@ -100,9 +100,10 @@ def _own_scale(ax: Axes, data: Sequence[np.ndarray], t: Sequence[np.ndarray], se
 
 
 def _figure(rows: int, columns: Sequence[float], title: str, *, width: float = _WIDTH) -> tuple[Figure, np.ndarray]:
-    """A figure of rows x len(columns) axes (width ratios `columns`), one time axis per column (_finish gives a column one x range and labels only its bottom axes: the
-    same as sharex, without matplotlib comparing every sibling's tick labels at each layout
-    pass, which costs more than the drawing at 7 joints)."""
+    """A figure of rows x len(columns) axes (width ratios `columns`), one time axis per column
+    (_finish gives a column one x range and labels only its bottom axes: the same as sharex,
+    without matplotlib comparing every sibling's tick labels at each layout pass, which costs
+    more than the drawing at 7 joints)."""
     fig = Figure(figsize=(width, _HEAD + _ROW * rows), dpi=_DPI)
     axes = fig.subplots(rows, len(columns), squeeze=False, gridspec_kw={"width_ratios": list(columns)})
     fig.set_label(title)  # drawn by _finish, above the axes (as the title of the figure's legend)
