@@ -31,8 +31,11 @@ def run(scenario: Scenario, *, callbacks: Sequence[StepCallback] = (), check: bo
     and the run takes longer than about 2 s, True/False forces it on/off. Other keywords
     (`barrier`, `stop_on_breach`) go to `blf_pin.simulate.run`.
     """
+    from .scenario import Scenario
     from .simulate import run as simulate_run
 
+    if not isinstance(scenario, Scenario):  # the loop's own one-line error, before anything is read
+        return simulate_run(scenario, callbacks=callbacks, **options)
     steps = int(round(scenario.duration / scenario.dt)) + 1
     bars = progress_callbacks(steps, name=scenario.name, enabled=progress)
     result = simulate_run(scenario, callbacks=[*callbacks, *bars], **options)
