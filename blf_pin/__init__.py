@@ -18,6 +18,7 @@ from .exceptions import (
     ConstraintBreach,
     InputTypeError,
     Interrupted,
+    MissingDependency,
     ModelError,
     ScenarioError,
     SimulationError,
@@ -26,9 +27,10 @@ from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
 from .overrides import apply_overrides
 from .result import SimResult
+from .runner import run
 from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import Bound, Disturbance, Sinusoid
-from .simulate import Plant, run, simulate
+from .simulate import Plant, simulate
 
 __version__ = "0.1.0"
 
@@ -44,9 +46,8 @@ def __getattr__(name: str):
 
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
-    "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "ModelError", "NonlinearObserver", "Plant",
-    "Quadratic", "RobotModel",
-    "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides",
-    "load_robot", "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict",
-    "simulate", "sweep",
+    "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "MissingDependency", "ModelError",
+    "NonlinearObserver", "Plant", "Quadratic", "RobotModel", "Scenario", "ScenarioError", "SimResult",
+    "SimulationError", "Sinusoid", "Tan", "apply_overrides", "load_robot", "load_scenario", "load_sweep",
+    "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate", "sweep",
 ]

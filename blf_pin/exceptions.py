@@ -74,10 +74,15 @@ class Interrupted(SimulationError):
     """The user stopped the run (Ctrl-C, SIGTERM); the result holds every step up to then."""
 
 
+class MissingDependency(BlfError, ImportError):
+    """An optional dependency is not installed: the message names the extra that brings it."""
+
+
 class BlfWarning(UserWarning):
     """A problem that does not prevent a run (e.g. gains outside eq. 37's sufficient condition).
 
-    Emitted with warnings.warn; the scenario keeps its own in `scenario.warnings`.
+    Emitted with warnings.warn; the scenario keeps its own in `scenario.warnings`, a run's
+    result in `result.warnings`.
     """
 
 
