@@ -1,6 +1,6 @@
 """Command line: argument parsing and exit codes only (DESIGN.md section 4).
 
-    blf-pin run SCENARIO [--out DIR] [--no-plots]
+    blf-pin run SCENARIO [--out DIR] [--no-plots] [--log-every N]
                 [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
     blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
@@ -24,7 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
-from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError, printable
+from .exceptions import BlfError, ConstraintBreach, Interrupted, ModelError, ScenarioError, SimulationError, printable
 from .interrupts import Terminated, deferred, handle_signals, last_signal
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -61,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
                       help="write a self-contained replay of the run (plays offline in a browser)")
     view.add_argument("--fps", type=_positive, default=30.0,
                       help="frames per simulated second for --view and --record (default 30)")
+    run.add_argument("--log-every", type=_positive_int, default=1, metavar="N",
+                     help="keep every N-th step in trajectory.csv (t = 0 and the last step always; the metrics "
+                          "and figures use every step)")
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
     _add_compare(sub)
@@ -191,6 +194,8 @@ def _interrupt_code(error: BaseException | None = None) -> int:
 
 def _cmd_run(args) -> int:
     from .output import Staging, check_output_folder, write_run_data, write_run_figures
+    from .progress import progress_callbacks
+    from .result import ordinal
     from .scenario import dump_resolved
     from .simulate import run
 
@@ -205,6 +210,8 @@ def _cmd_run(args) -> int:
     check_output_folder(out, "--out")
     callbacks: list = []
     viewer = recorder = None
+    # --view alone: the run is over in seconds, so keep the page up until Enter (when someone can press it)
+    hold = args.view and args.zmq_url is None and args.realtime is None and not args.keep_open and _interactive()
     if args.view or args.record is not None:
         from .viewer import LiveViewer, Recorder
 
@@ -216,18 +223,18 @@ def _cmd_run(args) -> int:
 
             frame = np.vstack([s.q0, s.reference.sample(np.linspace(0.0, s.duration, 200)).value])
             viewer = LiveViewer(s.robot, zmq_url=args.zmq_url, fps=args.fps, realtime=args.realtime,
-                                keep_open=args.keep_open, frame=frame)
+                                keep_open=args.keep_open or hold, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
-    print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
-          f"{s.n} joints", flush=True)
-    result = run(s, callbacks=callbacks)
+    steps = round(s.duration / s.dt) + 1
+    print(f"{s.name}: simulating {s.duration:g} s ({steps} steps of {s.dt:g} s), {s.n} joints", flush=True)
+    result = run(s, callbacks=[*callbacks, *progress_callbacks(steps, name=s.name)])
     stopped: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM while the files were written
     with Staging(out, option="--out") as stage:
         with deferred(raise_at_end=False) as held:  # the data files are written whole, Ctrl-C or not
             metrics = result.metrics()
             metrics["scenario_file"] = str(args.scenario)
-            write_run_data(result, metrics, dump_resolved(s), stage.path)
+            write_run_data(result, metrics, dump_resolved(s), stage.path, log_every=args.log_every)
         stage.complete = True  # from here on the set is kept whatever happens
         stopped = held.interrupt()
         try:
@@ -239,13 +246,13 @@ def _cmd_run(args) -> int:
             stopped = error
     if recorder is not None and record_in_out is None and stopped is None:
         print(f"replay: {_save_replay(recorder, args.record)} ({recorder.frames} frames)")
-    status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
     rtf = metrics["realtime_factor"]
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
-          f"({metrics['us_per_step'] or 0:.3g} us/step, {rtf or 0:.3g}x real time), {status}")
+          f"({metrics['us_per_step'] or 0:.3g} us/step, {rtf or 0:.3g}x real time), {run_status(result)}")
     print(metrics_table(metrics))
     names = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
-    print(f"wrote {out}/ ({', '.join(n for n in names if not n.startswith('.'))})")
+    rows = f", every {ordinal(args.log_every)} step: {metrics['csv_rows']} rows" if args.log_every > 1 else ""
+    print(f"wrote {out}/ ({', '.join(n for n in names if not n.startswith('.'))}{rows})")
     if stopped is not None:
         print(f"blf-pin: interrupted while writing the files; {out}/ holds the data files of all "
               f"{result.steps} steps and the figures drawn before", file=sys.stderr)
@@ -253,6 +260,9 @@ def _cmd_run(args) -> int:
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
         viewer.wait()
+    elif viewer is not None and hold:
+        print(f"viewer: still serving {viewer.url}; press Enter (or Ctrl-C) to stop it", flush=True)
+        viewer.wait(until_enter=True)
     if isinstance(result.failure, Interrupted):
         code = _interrupt_code()
         by = " by SIGTERM" if code == EXIT_TERMINATED else ""
@@ -262,6 +272,26 @@ def _cmd_run(args) -> int:
         print(f"blf-pin: run failed: {printable(str(result.failure))}", file=sys.stderr)
         return EXIT_RUN_FAILED
     return EXIT_OK
+
+
+def run_status(result) -> str:
+    """The run summary's last word: what the run did, not only whether the bound held."""
+    if isinstance(result.failure, Interrupted):
+        return f"INTERRUPTED at t = {result.failure.t:.6g} s (bound held up to then)" if result.constraint_satisfied \
+            else f"INTERRUPTED at t = {result.failure.t:.6g} s, CONSTRAINT BREACHED"
+    if isinstance(result.failure, ConstraintBreach):
+        return "CONSTRAINT BREACHED"
+    if result.failure is not None:
+        return f"FAILED at t = {result.failure.t:.6g} s (a value stopped being finite)"
+    return "constraint satisfied" if result.constraint_satisfied else "CONSTRAINT BREACHED"
+
+
+def _interactive() -> bool:
+    """Whether someone can press Enter: stdin is a terminal."""
+    try:
+        return sys.stdin is not None and sys.stdin.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _cmd_compare(args) -> int:
