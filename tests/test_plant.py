@@ -206,3 +206,23 @@ def test_simulate_refuses_a_plant_that_does_not_match(case2, two_link):
     panda = load_scenario(SCENARIOS / "panda_tracking.yaml").robot
     with pytest.raises(ModelError, match=r"plant's joints \(panda_joint1, .*\) differ .* \(joint1, joint2\)"):
         simulate(PinocchioPlant(panda, 1e-3), ctrl, q0=case2.q0, dq0=case2.dq0, duration=1.0)
+
+
+def test_simulate_drives_the_mujoco_plant():
+    # The plant protocol across engines: simulate() with MuJoCo as the plant (no
+    # disturbance, 5 s of case 2) is run() on Pinocchio to the rounding of two RK4 codes
+    # (measured 1.4e-17 rad; 1e-12 here), and the lumped f it logs is the zero disturbance
+    # to rounding (measured 1.1e-14 N m; 1e-10).
+    pytest.importorskip("mujoco")
+    from blf_pin.mujoco_plant import MujocoPlant
+    from blf_pin.scenario import read_yaml, scenario_from_dict
+
+    data = read_yaml(SCENARIOS / "paper_case2.yaml")
+    del data["disturbance"]
+    data["duration"] = 5.0
+    s = scenario_from_dict(data, base_dir=SCENARIOS)
+    r = run(s)
+    mj = simulate(MujocoPlant(s.robot, s.dt), Controller.from_scenario(s), q0=s.q0, dq0=s.dq0, duration=s.duration)
+    assert mj.completed and mj.steps == r.steps
+    assert np.abs(mj.q - r.q).max() < 1e-12
+    assert np.abs(mj.f).max() < 1e-10 and np.all(r.f == 0.0)
