@@ -17,8 +17,8 @@ from .exceptions import BlfError, BlfWarning, ConstraintBreach, ModelError, Scen
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
 from .overrides import apply_overrides
-from .result import SimResult
 from .plant import PinocchioPlant, Plant
+from .result import SimResult
 from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import Bound, Disturbance, Sinusoid
 from .simulate import run, simulate

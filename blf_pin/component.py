@@ -10,15 +10,18 @@ One step at t = k dt, in order; each stage is where later work slots in:
 1. signals: x_d, x_d', x_d'', k_q, k_q', k_q'' at t, tabulated on the control grid a chunk at a
    time (blf_pin.signals.SignalTable); a t off the grid is evaluated at t itself.
 2. errors: e1 = q - x_d, e1' = q' - x_d'.
-3. bound: the rows of k_q. Asymmetric bounds (issue 9) choose k per joint from the side of e1
-   here (k_b where e1 > 0, else k_a, with their derivatives) into the same kq/dkq buffers.
+3. bound: the rows of k_q, k_q', k_q'' into the kq/dkq buffers. Asymmetric limits (issue 9,
+   blf_pin.limits) tabulate the sides k_a, k_b (JointLimits.sample_k) instead and choose here
+   per joint from the side of e1 (select_side: k_b where e1 > 0, else k_a), with no other change.
 4. law: the nominal model's M0 and C0 q' + G0 (C0 too if the observer asks), the observer's
    f_hat at this state, then BLFController.virtual_into (eqs. 21-25) and torque_into (eq. 33)
    into preallocated buffers. Both are elementwise over a leading axis except the barrier's
-   max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n)); a compiled
-   path (issue 13) replaces this stage by one call on the same buffers.
-5. actuator: none yet: the applied torque is the law's. Clipping to the effort limits and
-   anti-windup (issue 9) go here, between `torque_into` and the observer.
+   max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n); store its
+   gains as (B, n) too: numpy buffers a broadcast (n,) operand); a compiled path (issue 13)
+   replaces this stage by one call on the same buffers.
+5. actuator: none yet: the applied torque is the law's. Issue 9 (blf_pin.saturation) slots in
+   here: tau_cmd = eq. 33 + AuxiliaryAntiWindup.correction, tau = clip_torque(tau_cmd,
+   effort), the auxiliary state advanced with tau - tau_cmd, and last.tau the applied torque.
 6. observer: advanced over [t, t + dt) with the applied torque.
 
 `step` checks its inputs (shapes, finiteness) and returns a new array; the law's own arrays
@@ -55,6 +58,18 @@ class StepValues:
     """
 
     __slots__ = ("xd", "e1", "de1", "e2", "alpha", "dalpha", "phi", "kq", "dkq", "f_hat", "tau", "_owner")
+    xd: np.ndarray
+    e1: np.ndarray
+    de1: np.ndarray
+    e2: np.ndarray
+    alpha: np.ndarray
+    dalpha: np.ndarray
+    phi: np.ndarray
+    kq: np.ndarray
+    dkq: np.ndarray
+    f_hat: np.ndarray
+    tau: np.ndarray
+    _owner: Controller
     NAMES = ("xd", "e1", "de1", "e2", "alpha", "dalpha", "phi", "kq", "dkq", "f_hat", "tau", "u2max")
 
     def __init__(self, arrays: dict[str, np.ndarray], owner: Controller) -> None:

@@ -24,7 +24,6 @@ import numpy as np
 
 from .barrier import Barrier, ImprovedLog
 
-
 _sub, _mul = np.subtract, np.multiply
 
 

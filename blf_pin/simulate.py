@@ -24,7 +24,7 @@ import numpy as np
 
 from .component import Controller
 from .exceptions import ConstraintBreach, Interrupted, ModelError, SimulationError
-from .plant import Plant, PinocchioPlant
+from .plant import PinocchioPlant, Plant
 from .result import SimResult
 
 if TYPE_CHECKING:
@@ -128,10 +128,13 @@ def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np
     """f of the step just taken, from (q'' at its start, tau): see the module docstring."""
     exact = getattr(plant, "disturbance_torque", None)
     if exact is not None and getattr(plant, "model", None) is controller.model:
-        return lambda ddq, tau: exact(controller.terms.M)
+        return lambda ddq, tau: exact(controller.terms.M)  # type: ignore[union-attr]
 
     def lumped(ddq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        terms = controller.terms  # the nominal model at the state the controller saw
+        # the nominal model at the state the controller saw: the plant's own while the
+        # controller reads plant.q, plant.dq (sensing between them would need the true state's)
+        terms = controller.terms
+        assert terms is not None  # set by the step just taken
         return np.dot(terms.M, ddq) + terms.nle - tau
 
     return lumped

@@ -207,7 +207,7 @@ def test_a_step_costs_well_under_the_control_period(case2, mid_state):
     ctrl = Controller.from_scenario(case2)
     ctrl.reset(q, dq)
     costs = []
-    for k in range(5):
+    for _ in range(5):
         t0 = time.perf_counter()
         for i in range(200):
             ctrl.step(t + i * case2.dt, q, dq)
