@@ -861,19 +861,27 @@ def api(tmp_path_factory):
     """A loaded tiny scenario and the pieces of a run, shared by the API cases."""
     path = scenario(tmp_path_factory.mktemp("api"))
     s = blf_pin.load_scenario(path)
-    return {"s": s, "robot": s.robot, "plant": blf_pin.Plant(s.robot, s.q0, s.dq0, s.disturbance),
-            "ctrl": s.make_controller(), "path": path}
+    return {"s": s, "robot": s.robot, "ctrl": s.make_controller(), "path": path}
+
+
+_DEFAULT = object()
 
 
 def _sim(ctx, **kw):
-    args = {"duration": 0.01, "dt": 0.001}
+    """simulate() on the tiny scenario's pieces, some replaced: the plant and the Controller are
+    built here from dt, the law (`controller`), reference, bound and observer, as a user would."""
+    s = ctx["s"]
+    args = {"duration": 0.01, "q0": s.q0, "dq0": s.dq0}
     args.update(kw)
-    parts = {"plant": ctx["plant"], "controller": ctx["ctrl"], "reference": ctx["s"].reference,
-             "bound": ctx["s"].bound}
-    for key in ("plant", "controller", "reference", "bound"):
-        if key in args:
-            parts[key] = args.pop(key)
-    return blf_pin.simulate(parts["plant"], parts["controller"], parts["reference"], parts["bound"], **args)
+    dt = args.pop("dt", 0.001)
+    plant = args.pop("plant", _DEFAULT)
+    law = args.pop("controller", ctx["ctrl"])
+    reference, bound = args.pop("reference", s.reference), args.pop("bound", s.bound)
+    observer = args.pop("observer", None)
+    ctrl = blf_pin.Controller(s.robot, law, reference, bound, dt, observer)
+    if plant is _DEFAULT:
+        plant = blf_pin.PinocchioPlant(s.robot, dt, s.disturbance)
+    return blf_pin.simulate(plant, ctrl, **args)
 
 
 def _sin(*a):
@@ -898,9 +906,9 @@ API = {  # a call that must raise a blf-pin error which is also the given builti
     "simulate_dt_above_duration": (lambda c: _sim(c, duration=0.01, dt=0.1), V),
     "simulate_not_whole_steps": (lambda c: _sim(c, duration=0.01, dt=0.003), V),
     "simulate_plant_none": (lambda c: _sim(c, plant=None), T),
-    "simulate_q0_wrong_size": (lambda c: _sim(c, plant=blf_pin.Plant(c["robot"], [0.0] * 3, [0.0, 0.0])), V),
-    "simulate_q0_nan": (lambda c: _sim(c, plant=blf_pin.Plant(c["robot"], [math.nan, 0.0], [0.0, 0.0])), V),
-    "simulate_dq0_text": (lambda c: _sim(c, plant=blf_pin.Plant(c["robot"], [0.0, 0.0], "still")), T),
+    "simulate_q0_wrong_size": (lambda c: _sim(c, q0=[0.0] * 3), V),
+    "simulate_q0_nan": (lambda c: _sim(c, q0=[math.nan, 0.0]), V),
+    "simulate_dq0_text": (lambda c: _sim(c, dq0="still"), T),
     "simulate_controller_none": (lambda c: _sim(c, controller=None), T),
     "simulate_controller_3_joints": (lambda c: _sim(c, controller=blf_pin.BLFController([1.0] * 3, [20.0] * 3)), V),
     "simulate_reference_3_joints": (lambda c: _sim(c, reference=_sin(0.0, [0.1] * 3, 1.0, 0.0)), V),
@@ -976,7 +984,7 @@ def test_valid_arguments_in_other_forms_are_accepted(api):
     robot = api["robot"]
     np.testing.assert_array_equal(robot.mass_matrix([0.1, 0.2]), robot.mass_matrix(np.array([0.1, 0.2])))
     np.testing.assert_array_equal(robot.mass_matrix(np.array([0, 0])), robot.mass_matrix(np.zeros(2)))
-    r = _sim(api, plant=blf_pin.Plant(robot, [-0.08, 0.05], [0, 0], api["s"].disturbance))
+    r = _sim(api, q0=[-0.08, 0.05], dq0=[0, 0])
     assert r.steps == 11 and r.failure is None
 
 
