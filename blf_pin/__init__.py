@@ -51,6 +51,5 @@ __all__ = [
     "Controller", "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "MissingDependency",
     "ModelError", "NonlinearObserver", "PinocchioPlant", "Plant", "Quadratic", "RobotModel", "Scenario",
     "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides", "load_robot",
-    "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate",
-    "sweep",
+    "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate", "sweep",
 ]

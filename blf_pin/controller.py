@@ -26,7 +26,6 @@ from .barrier import Barrier, ImprovedLog
 from .checks import per_joint
 from .exceptions import InputTypeError
 
-
 _sub, _mul = np.subtract, np.multiply
 
 

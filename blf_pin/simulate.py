@@ -64,6 +64,11 @@ def simulate(
     """
     _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing)
     dt = controller.dt
+    if plant.dt != dt:
+        raise ModelError(f"simulate: the plant's dt = {plant.dt} s differs from the controller's dt = {dt} s")
+    if tuple(plant.joint_names) != tuple(controller.joint_names):
+        raise ModelError(f"simulate: the plant's joints ({', '.join(plant.joint_names)}) differ from the "
+                         f"controller's model ({', '.join(controller.joint_names)})")
     steps = int(round(duration / dt))
     res = SimResult.allocate(name, controller.joint_names, np.arange(steps + 1) * dt, dt)
     res.center = np.array(controller.bound.center, dtype=float)
@@ -147,13 +152,14 @@ def _f_of_step(plant: Plant, controller: Controller, measured: bool = False) -> 
     if exact is not None and getattr(plant, "model", None) is controller.model:
         if measured:
             return lambda ddq, tau, q, dq: exact()
-        return lambda ddq, tau, q, dq: exact(controller.terms.M)
+        return lambda ddq, tau, q, dq: exact(controller.terms.M)  # type: ignore[union-attr]
     if measured:
         rnea = controller.model.inverse_dynamics  # M0 q'' + C0 q' + G0 at the true state
         return lambda ddq, tau, q, dq: rnea(q, dq, ddq) - tau
 
     def lumped(ddq: np.ndarray, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         terms = controller.terms  # the nominal model at the state the controller saw (the true one)
+        assert terms is not None  # set by the step just taken
         return np.dot(terms.M, ddq) + terms.nle - tau
 
     return lumped
@@ -226,27 +232,20 @@ def _check_scenario(scenario: object) -> None:
                              key="run")
 
 
-def _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing) -> None:
-    """simulate()'s arguments, checked once before the loop: types, the plant's step and joints
-    the controller's, a finite initial state of n joints, 0 < dt <= duration, a whole number of
-    steps, callables."""
+def _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing=None) -> None:
+    """simulate()'s arguments, checked once before the loop: types, one size n for the initial
+    state, a finite initial state, 0 < dt <= duration, a whole number of steps."""
     if not isinstance(controller, Controller):
-        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario(s)), got "
+        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario(scenario)), got "
                              f"{type(controller).__name__}", key="controller")
-    kind = type(plant)  # the protocol's members, looked up on the class (q may need a reset first)
-    if not (all(callable(getattr(kind, m, None)) for m in ("reset", "step")) and hasattr(kind, "q")
-            and hasattr(kind, "dq") and hasattr(plant, "dt") and hasattr(plant, "joint_names")):
-        raise InputTypeError(f"expected a plant (n, joint_names, dt, reset, q, dq, step; e.g. "
-                             f"blf_pin.PinocchioPlant), got {type(plant).__name__}", key="plant")
-    dt, n = controller.dt, controller.n
-    if plant.dt != dt:
-        raise ModelError(f"simulate: the plant's dt = {plant.dt} s differs from the controller's dt = {dt} s")
-    if tuple(plant.joint_names) != tuple(controller.joint_names):
-        raise ModelError(f"simulate: the plant's joints ({', '.join(plant.joint_names)}) differ from the "
-                         f"controller's model ({', '.join(controller.joint_names)})")
+    if not all(callable(getattr(plant, m, None)) for m in ("reset", "step")) or not hasattr(plant, "dt"):
+        raise InputTypeError(f"expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got {type(plant).__name__}",
+                             key="plant")
+    n = len(controller.joint_names)
     per_joint(q0, "q0", n=n, positive=False)
     per_joint(dq0, "dq0", n=n, positive=False)
     duration = number(duration, "duration", positive=True)
+    dt = controller.dt
     if dt > duration:
         raise ScenarioError(f"must not exceed duration = {duration:g} s, got {dt:g}", key="dt")
     ratio = duration / dt

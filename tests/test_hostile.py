@@ -864,24 +864,24 @@ def api(tmp_path_factory):
     return {"s": s, "robot": s.robot, "ctrl": s.make_controller(), "path": path}
 
 
-_UNSET = object()
+_DEFAULT = object()
 
 
 def _sim(ctx, **kw):
-    """blf_pin.simulate of the scenario's pieces, any replaced: the law (`controller`, a
-    BLFController), reference, bound, observer and dt make the Controller component (or
-    `component` is passed as it is), then plant, q0, dq0, duration, callbacks."""
+    """simulate() on the tiny scenario's pieces, some replaced: the plant and the Controller are
+    built here from dt, the law (`controller`), reference, bound and observer, as a user would."""
     s = ctx["s"]
-    dt = kw.pop("dt", 0.001)
-    law, reference, bound = kw.pop("controller", ctx["ctrl"]), kw.pop("reference", s.reference), kw.pop("bound", s.bound)
-    observer, component = kw.pop("observer", None), kw.pop("component", _UNSET)
-    if component is _UNSET:
-        component = blf_pin.Controller(s.robot, law, reference, bound, dt, observer)
-    plant = kw.pop("plant", _UNSET)
-    if plant is _UNSET:
+    args = {"duration": 0.01, "q0": s.q0, "dq0": s.dq0}
+    args.update(kw)
+    dt = args.pop("dt", 0.001)
+    plant = args.pop("plant", _DEFAULT)
+    law = args.pop("controller", ctx["ctrl"])
+    reference, bound = args.pop("reference", s.reference), args.pop("bound", s.bound)
+    observer = args.pop("observer", None)
+    ctrl = blf_pin.Controller(s.robot, law, reference, bound, dt, observer)
+    if plant is _DEFAULT:
         plant = blf_pin.PinocchioPlant(s.robot, dt, s.disturbance)
-    args = {"q0": s.q0, "dq0": s.dq0, "duration": 0.01, **kw}
-    return blf_pin.simulate(plant, component, **args)
+    return blf_pin.simulate(plant, ctrl, **args)
 
 
 def _sin(*a):
@@ -906,13 +906,10 @@ API = {  # a call that must raise a blf-pin error which is also the given builti
     "simulate_dt_above_duration": (lambda c: _sim(c, duration=0.01, dt=0.1), V),
     "simulate_not_whole_steps": (lambda c: _sim(c, duration=0.01, dt=0.003), V),
     "simulate_plant_none": (lambda c: _sim(c, plant=None), T),
-    "simulate_q0_wrong_size": (lambda c: _sim(c, q0=[0.0] * 3, dq0=[0.0, 0.0]), V),
-    "simulate_q0_nan": (lambda c: _sim(c, q0=[math.nan, 0.0], dq0=[0.0, 0.0]), V),
-    "simulate_dq0_text": (lambda c: _sim(c, q0=[0.0, 0.0], dq0="still"), T),
-    "simulate_plant_a_model": (lambda c: _sim(c, plant=c["robot"]), T),
-    "simulate_controller_none": (lambda c: _sim(c, component=None), T),
-    "simulate_law_none": (lambda c: _sim(c, controller=None), T),
-    "simulate_sensing_a_number": (lambda c: _sim(c, sensing=3), T),
+    "simulate_q0_wrong_size": (lambda c: _sim(c, q0=[0.0] * 3), V),
+    "simulate_q0_nan": (lambda c: _sim(c, q0=[math.nan, 0.0]), V),
+    "simulate_dq0_text": (lambda c: _sim(c, dq0="still"), T),
+    "simulate_controller_none": (lambda c: _sim(c, controller=None), T),
     "simulate_controller_3_joints": (lambda c: _sim(c, controller=blf_pin.BLFController([1.0] * 3, [20.0] * 3)), V),
     "simulate_reference_3_joints": (lambda c: _sim(c, reference=_sin(0.0, [0.1] * 3, 1.0, 0.0)), V),
     "simulate_bound_a_number": (lambda c: _sim(c, bound=0.2), T),

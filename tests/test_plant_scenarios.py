@@ -16,7 +16,7 @@ import pytest
 import yaml
 from reference import ROOT, SCENARIOS, TWO_LINK
 
-from blf_pin import Controller, load_scenario, run
+from blf_pin import Controller, load_scenario, run, simulate
 from blf_pin.exceptions import ConstraintBreach, ScenarioError, SimulationError
 from blf_pin.friction import Friction
 from blf_pin.scenario import dump_resolved, scenario_from_dict
@@ -300,3 +300,9 @@ def test_stiff_friction_is_warned_about():
     with pytest.warns(UserWarning, match=r"plant.friction: .* = 2.68e\+03 .* diverges above 2.785"):
         _case2(duration=1.0, plant={"friction": {"coulomb": 5.0, "v_eps": 1e-4}})
     assert not _case2(duration=1.0, plant={"friction": {"coulomb": 0.3}}).warnings
+
+
+def test_simulate_refuses_a_sensing_that_is_not_one():
+    s = _case2(duration=0.01)
+    with pytest.raises(TypeError, match="sensing: expected a Sensing"):
+        simulate(s.make_plant(), Controller.from_scenario(s), q0=s.q0, dq0=s.dq0, duration=0.01, sensing=3)
