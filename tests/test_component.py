@@ -196,8 +196,10 @@ def test_from_scenario_and_construction_errors(case2):
         Controller(case2.robot, BLFController(np.ones(3), np.ones(3)), case2.reference, case2.bound, case2.dt)
     with pytest.raises(ModelError, match="observer kf has 1 joints"):
         Controller(case2.robot, ctrl.law, case2.reference, case2.bound, case2.dt, NonlinearObserver(np.ones(1)))
-    with pytest.raises(ModelError, match="dt = 0"):
+    with pytest.raises(ValueError, match="Controller.dt: must be > 0"):  # the package's error, also a ValueError
         Controller(case2.robot, ctrl.law, case2.reference, case2.bound, 0)
+    with pytest.raises(TypeError, match="Controller.bound: expected a Bound"):
+        Controller(case2.robot, ctrl.law, case2.reference, 0.2, case2.dt)
 
 
 def test_a_step_costs_well_under_the_control_period(case2, mid_state):

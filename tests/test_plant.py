@@ -129,7 +129,7 @@ def test_signals_off_the_half_step_grid_are_evaluated_at_t(two_link):
 
 
 def test_plant_errors(two_link):
-    with pytest.raises(ModelError, match="dt = 0"):
+    with pytest.raises(ValueError, match="PinocchioPlant.dt: must be > 0"):  # the package's error, a ValueError
         PinocchioPlant(two_link, 0.0)
     with pytest.raises(ModelError, match="extra_torque"):
         PinocchioPlant(two_link, 1e-3, extra_torque=3.0)
