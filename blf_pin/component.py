@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import fast as _fast
 from .controller import BLFController, LawBuffers
 from .exceptions import ModelError, SimulationError
 from .signals import Bound, SignalTable, Sinusoid
@@ -114,14 +115,17 @@ class Controller:
         self._terms_at = model.dynamics_terms
         self._need_C = bool(getattr(observer, "needs_coriolis", False))
         self._table = SignalTable(self._sample, self.dt)
-        self._out = LawBuffers.full(self._shape)
-        self._xd, self._kq, self._dkq, self._fhat = (np.full(n, np.nan) for _ in range(4))
+        # the law's buffers, x_d, k_q, k_q', f_hat: rows of one workspace (the compiled path's, issue 13)
+        self._w = _fast.workspace(n)
+        self._out = LawBuffers(*self._w[:9, :n])
+        self._xd, self._kq, self._dkq, self._fhat = self._w[9:13, :n]
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
                                 "f_hat": self._fhat, "tau": o.tau}, self)
         self._ready = False
+        self._fast = _fast.for_controller(self)  # None: the numpy path (numba off, or a barrier of one's own)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
@@ -145,6 +149,8 @@ class Controller:
         self._check_finite("reset", 0.0, q0, dq0)
         if self.observer is not None:
             self.observer.reset(self._terms_at(q0, dq0, self._need_C), dq0)
+        if self._fast is not None:
+            self._fast.reset()
         for a in (*self._out, self._xd, self._kq, self._dkq):
             a.fill(np.nan)
         self._fhat.fill(np.nan if self.observer is not None else 0.0)
@@ -180,6 +186,8 @@ class Controller:
     def _step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """The step without input checks (blf_pin.simulate checks the state itself); returns the
         controller's own tau buffer, valid until the next step."""
+        if self._fast is not None:  # stages 1-6 compiled (blf_pin.fast)
+            return self._fast.step(t, q, dq)
         xd, dxd, ddxd, kq, dkq, ddkq = self._table.at(t)  # 1. signals
         out = self._out
         np.subtract(q, xd, out.e1)  # 2. errors

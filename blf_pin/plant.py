@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
+from . import fast as _fast
 from .exceptions import ModelError
 from .signals import Disturbance, SignalTable
 
@@ -108,6 +109,7 @@ class PinocchioPlant:
         self._q0_last = self._q
         self._zeros = np.zeros(n)
         self._ready = False
+        self._fast = _fast.for_plant(self)  # None: the numpy RK4 below (numba off, or an extra torque)
 
     def _sample(self, t: np.ndarray) -> tuple[np.ndarray | None, ...]:
         return tuple(None if s is None else s.sample(t).value for s in self._signals)
@@ -147,6 +149,8 @@ class PinocchioPlant:
         if not (self._ready and math.isfinite(t)):
             raise ModelError(f"PinocchioPlant.step: t = {t!r} s is not finite" if self._ready
                              else "PinocchioPlant.step: call reset(q0, dq0) first")
+        if self._fast is not None:
+            return self._fast.step(t, tau)
         rows = self._none_rows if self._table is None else self._table.at(t)
         forward, coriolis, extra = self._forward, self._coriolis, self.extra_torque
         dot, add, mul = _dot, _add, _mul
