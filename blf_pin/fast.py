@@ -8,9 +8,9 @@ Python (blf_pin.model):
 
     controller (blf_pin.component): CRBA + RNEA (model.dynamics_terms), then `ctrl_step`:
         errors, barrier terms, alpha, alpha' (eqs. 21-25), eq. 33, the eq. 30 observer
-    plant (blf_pin.plant): `plant_begin`, then per RK4 stage [Coriolis + `plant_input` when
-        the disturbance has a C0 b(t) term] + ABA + `plant_stage` (the last one `plant_finish`)
-    logging (blf_pin.simulate): `log_exact` or `log_lumped`, one row of every signal
+    plant (blf_pin.plant): `plant_begin`, then per RK4 stage ABA [+ the gravity-free ABA of
+        a C0 b(t) disturbance] + `plant_stage` (the last one `plant_finish`)
+    logging (blf_pin.simulate): `log_lumped`, one row of every signal
 
 Without numba (or with BLF_PIN_FAST=0 in the environment, or `use(False)`) the package runs
 its numpy path (blf_pin.controller, barrier, observer, plant), which gives the paper cases'
@@ -126,7 +126,7 @@ def _tan(e: float, k: float) -> tuple[float, float, float, float]:
 
 @_jit
 def ctrl_step(w: np.ndarray, sig: np.ndarray, i: int, q: np.ndarray, dq: np.ndarray, M: np.ndarray,
-              nle: np.ndarray, sh: np.ndarray, sdh: np.ndarray) -> float:
+              nle: np.ndarray) -> float:
     """One controller step into the rows of w; returns max u^2 (NaN if any value is).
 
     sig[i] holds x_d, x_d', x_d'', k_q, k_q', k_q'' (n each) at t. Eqs. 21-25 and 33 as
@@ -143,7 +143,7 @@ def ctrl_step(w: np.ndarray, sig: np.ndarray, i: int, q: np.ndarray, dq: np.ndar
         e1 = q[j] - xd
         de1 = dq[j] - dxd
         if bar == 0:
-            u, phi, B, dB = _improved(e1, kq, sh, sdh)
+            u, phi, B, dB = _improved(e1, kq, _SH, _SDH)
         elif bar == 1:
             u = e1 / kq
             phi = u / (kq * (1.0 - u * u))
@@ -190,58 +190,52 @@ def ctrl_step(w: np.ndarray, sig: np.ndarray, i: int, q: np.ndarray, dq: np.ndar
 
 
 # ---------------------------------------------------------------- plant workspace rows
-# state y = (q, q') at the start of the step; stage state ys; stage input u; RK4 slopes K
-PY_Q, PY_V, PS_Q, PS_V, P_U, P_TAU, P_A0, P_F0, P_DDQ0 = range(9)
+# y = (q, q') at the start of the step; the stage state (qs, vs); the stage's ABA inputs
+# vs - b/2, b/2 and u = tau + d; the RK4 slopes K of the four stages.
+PY_Q, PY_V, PS_Q, PS_V, PS_W, PS_BH, P_U, P_TAU, P_DDQ0 = range(9)
 P_KQ = 9  # 9..12: K_q of stages 1-4; 13..16: K_v
 P_KV = 13
-P_SCAL = 17  # [P_SCAL, 0..3] RK4 weights dt/6 (1, 2, 2, 1); [P_SCAL, 4] dt
+P_SCAL = 17  # [P_SCAL, 0..3] RK4 weights dt/6 (1, 2, 2, 1); [P_SCAL, 4] dt; [P_SCAL, 5] 1 with C0 b(t)
 PLANT_ROWS = 18
-_PLANT_WIDTH = 5
-# signal rows of the plant: a, b, d (n each) at t + m dt / 2, m = 0, 1, 2: stage s uses m = _M[s]
+_PLANT_WIDTH = 6
+# signal rows of the plant: a, b, d (n each) at t + m dt / 2; stage s uses m = _STAGE_ROW[s]
 _STAGE_ROW = np.array([0, 1, 1, 2])
 
 
 @_jit
+def _stage_inputs(w: np.ndarray, sig: np.ndarray, r: int, n: int) -> None:
+    """ABA inputs of a stage at signal row r: vs - b/2, b/2, tau + d."""
+    for j in range(n):
+        bh = 0.5 * sig[r, n + j]
+        w[PS_BH, j] = bh
+        w[PS_W, j] = w[PS_V, j] - bh
+        w[P_U, j] = w[P_TAU, j] + sig[r, 2 * n + j]
+
+
+@_jit
 def plant_begin(w: np.ndarray, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, sig: np.ndarray, i: int) -> None:
-    """Start a step at (q, q') with tau held: the stage-1 state and, without C0 b, its input."""
+    """Start a step at (q, q') with tau held: stage 1's state and ABA inputs."""
     n = q.shape[0]
-    r = 2 * i
     for j in range(n):
         w[PY_Q, j] = q[j]
         w[PY_V, j] = dq[j]
         w[PS_Q, j] = q[j]
         w[PS_V, j] = dq[j]
         w[P_TAU, j] = tau[j]
-        u = tau[j] + sig[r, 2 * n + j]  # tau + d (+ C0 b in plant_input when it is there)
-        w[P_U, j] = u
-        w[P_F0, j] = u - tau[j]
-        w[P_A0, j] = sig[r, j]
+    _stage_inputs(w, sig, 2 * i, n)
 
 
 @_jit
-def plant_input(w: np.ndarray, sig: np.ndarray, i: int, s: int, C: np.ndarray) -> None:
-    """Stage s input u = tau + C0(ys) b + d at its time (C is C0 at the stage state)."""
-    n = C.shape[0]
-    r = 2 * i + _STAGE_ROW[s]
-    for j in range(n):
-        cb = 0.0
-        for m in range(n):
-            cb += C[j, m] * sig[r, n + m]
-        u = (w[P_TAU, j] + cb) + sig[r, 2 * n + j]
-        w[P_U, j] = u
-        if s == 0:
-            w[P_F0, j] = u - w[P_TAU, j]
-
-
-@_jit
-def plant_stage(w: np.ndarray, sig: np.ndarray, i: int, s: int, ddq: np.ndarray) -> None:
-    """Stage s (0..2) slope from its ABA result, then the next stage's state (and input without C0 b)."""
-    n = ddq.shape[0]
+def plant_stage(w: np.ndarray, sig: np.ndarray, i: int, s: int, r1: np.ndarray, r2: np.ndarray) -> None:
+    """Stage s (0..2): slope K_s from q'' = r1 - r2 + a (r1 = ABA(qs, vs - b/2, tau + d),
+    r2 = the gravity-free ABA at (qs, b/2, 0); r1 + a without C0 b), then stage s + 1's state
+    y + h K_s and its ABA inputs."""
+    n = r1.shape[0]
     r = 2 * i + _STAGE_ROW[s]
     h = w[P_SCAL, 4] * (0.5 if s < 2 else 1.0)
-    rn = 2 * i + _STAGE_ROW[s + 1]
+    with_b = w[P_SCAL, 5] != 0.0
     for j in range(n):
-        kv = ddq[j] + sig[r, j]
+        kv = (r1[j] - r2[j] if with_b else r1[j]) + sig[r, j]
         if s == 0:
             w[P_DDQ0, j] = kv
         w[P_KQ + s, j] = w[PS_V, j]
@@ -249,18 +243,19 @@ def plant_stage(w: np.ndarray, sig: np.ndarray, i: int, s: int, ddq: np.ndarray)
     for j in range(n):
         w[PS_Q, j] = w[PY_Q, j] + h * w[P_KQ + s, j]
         w[PS_V, j] = w[PY_V, j] + h * w[P_KV + s, j]
-        w[P_U, j] = w[P_TAU, j] + sig[rn, 2 * n + j]
+    _stage_inputs(w, sig, 2 * i + _STAGE_ROW[s + 1], n)
 
 
 @_jit
-def plant_finish(w: np.ndarray, sig: np.ndarray, i: int, ddq: np.ndarray) -> np.ndarray:
-    """Stage 4 slope, then y + dt/6 (K1 + 2 K2 + 2 K3 + K4): the new state (q, q') in a new array."""
-    n = ddq.shape[0]
+def plant_finish(w: np.ndarray, sig: np.ndarray, i: int, r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Stage 4's slope, then y + dt/6 (K1 + 2 K2 + 2 K3 + K4): the new (q, q') in a new array."""
+    n = r1.shape[0]
     r = 2 * i + 2
+    with_b = w[P_SCAL, 5] != 0.0
     y = np.empty(2 * n)
     for j in range(n):
         w[P_KQ + 3, j] = w[PS_V, j]
-        w[P_KV + 3, j] = ddq[j] + sig[r, j]
+        w[P_KV + 3, j] = (r1[j] - r2[j] if with_b else r1[j]) + sig[r, j]
     for j in range(n):
         sq = 0.0
         sv = 0.0
@@ -275,25 +270,6 @@ def plant_finish(w: np.ndarray, sig: np.ndarray, i: int, ddq: np.ndarray) -> np.
 # ---------------------------------------------------------------- logging
 # columns of a log row, in blf_pin.result.SIGNALS order (e1 is computed after the run)
 LOG_SIGNALS = ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat")
-
-
-@_jit
-def log_exact(log: np.ndarray, k: int, q: np.ndarray, dq: np.ndarray, cw: np.ndarray, pw: np.ndarray,
-              M: np.ndarray) -> None:
-    """Row k of the log; f = (C0 b + d) + M0 a at the start of the step (the plant's formula)."""
-    n = q.shape[0]
-    for j in range(n):
-        ma = 0.0
-        for m in range(n):
-            ma += M[j, m] * pw[P_A0, m]
-        log[k, 0, j] = q[j]
-        log[k, 1, j] = dq[j]
-        log[k, 2, j] = cw[XD, j]
-        log[k, 4, j] = cw[E2, j]
-        log[k, 5, j] = cw[KQ, j]
-        log[k, 6, j] = cw[TAU, j]
-        log[k, 7, j] = pw[P_F0, j] + ma
-        log[k, 8, j] = cw[FHAT, j]
 
 
 @_jit
@@ -394,7 +370,7 @@ class FastController:
     def step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         sig, i = self.grid.at(t)
         terms = self.ctrl.terms = self.terms_at(q, dq, False)
-        self.ctrl._u2max = ctrl_step(self.w, sig, i, q, dq, terms.M, terms.nle, _SH, _SDH)
+        self.ctrl._u2max = ctrl_step(self.w, sig, i, q, dq, terms.M, terms.nle)
         return self.tau
 
 
@@ -414,7 +390,10 @@ def for_plant(plant: PinocchioPlant) -> FastPlant | None:
 
 
 class FastPlant:
-    """The compiled RK4 step of a blf_pin.plant.PinocchioPlant (same stages, same signal times)."""
+    """The compiled RK4 step of a blf_pin.plant.PinocchioPlant: the same stages at the same signal
+    times; a C0 b(t) disturbance enters each stage as ABA(qs, vs - b/2, tau + d) minus the
+    gravity-free ABA at (qs, b/2, 0) (RobotModel.velocity_product_acceleration) instead of a
+    Coriolis matrix, equal to rounding (DESIGN.md section 8)."""
 
     def __init__(self, plant: PinocchioPlant) -> None:
         n = plant.n
@@ -422,35 +401,87 @@ class FastPlant:
         self.w = w = np.zeros((PLANT_ROWS, max(n, _PLANT_WIDTH)))
         w[P_SCAL, :4] = np.array([1.0, 2.0, 2.0, 1.0]) * (plant.dt / 6.0)  # as PinocchioPlant's weights
         w[P_SCAL, 4] = plant.dt
-        self.grid = Grid(plant._sample, plant.dt, n, 2)
         self.has_b = plant.disturbance.C0 is not None
-        self.f0, self.a0 = w[P_F0, :n], (w[P_A0, :n] if plant.disturbance.M0 is not None else None)
-        self.forward, self.coriolis = plant.model.forward_dynamics, plant.model.coriolis_matrix
-        self.stage_q, self.stage_v, self.u, self.ddq0 = w[PS_Q, :n], w[PS_V, :n], w[P_U, :n], w[P_DDQ0, :n]
+        w[P_SCAL, 5] = 1.0 if self.has_b else 0.0
+        self.grid = Grid(plant._sample, plant.dt, n, 2)
+        model = plant.model
+        self.forward, self.product = model.forward_dynamics, model.velocity_product_acceleration
+        self.stage_q, self.stage_w, self.half_b = w[PS_Q, :n], w[PS_W, :n], w[PS_BH, :n]
+        self.u, self.ddq0 = w[P_U, :n], w[P_DDQ0, :n]
+        self.t = math.nan  # start of the last step
 
     def step(self, t: float, tau: np.ndarray) -> np.ndarray:
         plant, w = self.plant, self.w
         sig, i = self.grid.at(t)
         q, dq = plant._q, plant._dq
         plant_begin(w, q, dq, tau, sig, i)
-        forward, qs, vs, u = self.forward, self.stage_q, self.stage_v, self.u
+        forward, qs, ws, u = self.forward, self.stage_q, self.stage_w, self.u
         if self.has_b:
-            coriolis = self.coriolis
-            plant_input(w, sig, i, 0, coriolis(q, dq))
-            plant_stage(w, sig, i, 0, forward(q, dq, u))
-            for s in (1, 2):
-                plant_input(w, sig, i, s, coriolis(qs, vs))
-                plant_stage(w, sig, i, s, forward(qs, vs, u))
-            plant_input(w, sig, i, 3, coriolis(qs, vs))
-        else:
-            plant_stage(w, sig, i, 0, forward(q, dq, u))
-            plant_stage(w, sig, i, 1, forward(qs, vs, u))
-            plant_stage(w, sig, i, 2, forward(qs, vs, u))
-        y = plant_finish(w, sig, i, forward(qs, vs, u))
+            product, bh = self.product, self.half_b
+            plant_stage(w, sig, i, 0, forward(qs, ws, u), product(qs, bh))
+            plant_stage(w, sig, i, 1, forward(qs, ws, u), product(qs, bh))
+            plant_stage(w, sig, i, 2, forward(qs, ws, u), product(qs, bh))
+            y = plant_finish(w, sig, i, forward(qs, ws, u), product(qs, bh))
+        else:  # ws is vs here (b = 0)
+            r = forward(qs, ws, u)
+            plant_stage(w, sig, i, 0, r, r)
+            r = forward(qs, ws, u)
+            plant_stage(w, sig, i, 1, r, r)
+            r = forward(qs, ws, u)
+            plant_stage(w, sig, i, 2, r, r)
+            r = forward(qs, ws, u)
+            y = plant_finish(w, sig, i, r, r)
         n = plant.n
-        plant._q0_last, plant._f0, plant._a0 = q, self.f0, self.a0  # for plant.disturbance_torque
+        self.t, plant._q0_last = t, q
         plant._y, plant._q, plant._dq = y, y[:n], y[n:]
         return self.ddq0
+
+    def disturbance_torque(self, M: np.ndarray | None) -> np.ndarray:
+        """f = M a + C b + d at the start of the last step (the numpy path's formula), a new array."""
+        plant, n = self.plant, self.plant.n
+        sig, i = self.grid.at(self.t)
+        a, b, d = (sig[2 * i, m * n:(m + 1) * n] for m in range(3))
+        q0, dq0 = plant._q0_last, self.w[PY_V, :n]
+        f = d.copy()
+        if self.has_b:
+            f = np.dot(plant.model.coriolis_matrix(q0, dq0), b) + d
+        if M is None:
+            M = plant.model.mass_matrix(q0)
+        return f + np.dot(M, a)
+
+
+def logger(res: Any, plant: Any, ctrl: Controller) -> Callable[..., None] | None:
+    """log(k, q, dq, ddq): row k of every signal in one compiled call, or None (the numpy logging).
+
+    The result's arrays become views of one block (N, 9, n) for the run; `log.close()` makes
+    them contiguous arrays again. f is the lumped f = M0 q'' + C0 q' + G0 - tau of the nominal
+    model at the step's start (for a compiled PinocchioPlant on the controller's model it is
+    the formula to rounding); a numpy-path PinocchioPlant on the controller's model (e.g. with
+    an extra torque) keeps the numpy logging of its own formula.
+    """
+    from .component import Controller
+
+    if not _enabled or type(ctrl) is not Controller:
+        return None
+    exact = getattr(plant, "disturbance_torque", None) is not None and getattr(plant, "model", None) is ctrl.model
+    if exact and not isinstance(getattr(plant, "_fast", None), FastPlant):
+        return None
+    block = np.full((res.t.size, len(LOG_SIGNALS), ctrl.n), np.nan)
+    names = [name for name in LOG_SIGNALS if name != "e1"]
+    for name in names:
+        setattr(res, name, block[:, LOG_SIGNALS.index(name)])
+    cw, kernel = ctrl._w, log_lumped
+
+    def log(k: int, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
+        terms = ctrl.terms
+        kernel(block, k, q, dq, cw, terms.M, terms.nle, ddq)
+
+    def close() -> None:
+        for name in names:
+            setattr(res, name, np.ascontiguousarray(getattr(res, name)))
+
+    log.close = close  # type: ignore[attr-defined]
+    return log
 
 
 def compile_all(n: int = 2) -> float:
@@ -460,17 +491,14 @@ def compile_all(n: int = 2) -> float:
         w, pw, sig = workspace(n), np.zeros((PLANT_ROWS, max(n, _PLANT_WIDTH))), np.zeros((3, 6 * n))
         x, M, log = np.zeros(n), np.eye(n), np.zeros((1, 9, n))
         w[SCAL] = 0.0
-        ctrl_step(w, sig, 0, x, x, M, x, _SH, _SDH)
+        ctrl_step(w, sig, 0, x, x, M, x)
         plant_begin(pw, x, x, x, sig, 0)
-        plant_input(pw, sig, 0, 0, M)
-        plant_stage(pw, sig, 0, 0, x)
-        plant_finish(pw, sig, 0, x)
-        log_exact(log, 0, x, x, w, pw, M)
+        plant_stage(pw, sig, 0, 0, x, x)
+        plant_finish(pw, sig, 0, x, x)
         log_lumped(log, 0, x, x, w, M, x, x)
     return time.perf_counter() - t0
 
 
 def kernels() -> dict[str, Any]:
     """The kernels by name (compiled dispatchers with numba; `.py_func` is the Python source)."""
-    return {f.__name__: f for f in (ctrl_step, plant_begin, plant_input, plant_stage, plant_finish,
-                                    log_exact, log_lumped)}
+    return {f.__name__: f for f in (ctrl_step, plant_begin, plant_stage, plant_finish, log_lumped)}

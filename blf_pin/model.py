@@ -182,6 +182,7 @@ class RobotModel:
             raise ModelError(f"{self.source or self.name}: armature must be {self.n} finite values >= 0, "
                              f"got {a.tolist()}")
         self.model.armature = a
+        self._no_gravity = None  # rebuilt on next use with this armature
 
     def neutral(self) -> np.ndarray:
         """Neutral configuration [rad or m] (zeros for revolute and prismatic joints)."""
@@ -231,6 +232,21 @@ class RobotModel:
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """ABA: q'' = M0(q)^-1 (tau - C0(q, q') q' - G0(q)) [rad/s^2]."""
         return pin.aba(self.model, self.data, q, dq, tau)
+
+    def velocity_product_acceleration(self, q: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """-M0(q)^-1 C0(q, b) b [rad/s^2]: ABA at (q, b, tau = 0) of the model without gravity.
+
+        With C0(q, v) b = c(v, b) the symmetric bilinear velocity product (DESIGN.md section 8),
+        ABA(q, v - b/2, tau) - this(q, b/2) = M0^-1 (tau + C0(q, v) b - C0 q' - G0): the RK4
+        stage of a C0 b(t) disturbance in two ABA calls (blf_pin.fast). The gravity-free copy of
+        the model is made on first use (and again after set_armature).
+        """
+        nog = self.__dict__.get("_no_gravity")
+        if nog is None:
+            m = pin.Model(self.model)
+            m.gravity.linear = np.zeros(3)
+            nog = self._no_gravity = (m, m.createData())
+        return pin.aba(nog[0], nog[1], q, b, self._zero)
 
     def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Generalised momentum M0(q) q' [N m s]."""

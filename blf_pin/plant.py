@@ -201,6 +201,8 @@ class PinocchioPlant:
         M is M(q) at that state if the caller has it (a controller on the same model does);
         else it is computed. Equal to M q'' + C q' + G - tau to rounding.
         """
+        if self._fast is not None:
+            return self._fast.disturbance_torque(M)
         f = self._zeros if self._f0 is None else self._f0
         if self._a0 is not None:
             if M is None:

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import fast as _fast
 from .component import Controller
 from .exceptions import ConstraintBreach, Interrupted, ModelError, SimulationError
 from .plant import Plant, PinocchioPlant
@@ -64,6 +65,7 @@ def simulate(
     res.center = np.array(controller.bound.center, dtype=float)
     res.X1 = np.array(controller.bound.X1, dtype=float)
     res.effort = np.array([j.effort for j in controller.model.joints], dtype=float)
+    fast_log = _fast.logger(res, plant, controller)  # one compiled call per logged row, or None
     log_q, log_dq, log_qd, log_kq = res.q, res.dq, res.qd, res.kq
     log_e2, log_tau, log_f, log_fhat = res.e2, res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains
@@ -81,15 +83,18 @@ def simulate(
             for k in range(steps + 1):
                 t = k * dt
                 q, dq = plant.q, plant.dq
-                log_q[k] = q
-                log_dq[k] = dq
                 tau = ctrl_step(t, q, dq)
-                log_qd[k] = xd
-                log_kq[k] = kq
-                log_e2[k] = e2
-                log_tau[k] = tau
-                log_fhat[k] = f_hat
-                log_f[k] = last_f(plant_step(t, tau), tau)
+                if fast_log is not None:
+                    fast_log(k, q, dq, plant_step(t, tau))
+                else:
+                    log_q[k] = q
+                    log_dq[k] = dq
+                    log_qd[k] = xd
+                    log_kq[k] = kq
+                    log_e2[k] = e2
+                    log_tau[k] = tau
+                    log_fhat[k] = f_hat
+                    log_f[k] = last_f(plant_step(t, tau), tau)
                 last = k
                 for cb_ in callbacks:
                     cb_(k, t, log_q[k], xd, e1, kq)
@@ -115,6 +120,8 @@ def simulate(
         res.failure = Interrupted(f"interrupted at t = {t_stop:.6g} s (step {last})", t=t_stop, step=last)
     finally:
         res.wall_time_s = time.perf_counter() - wall0
+        if fast_log is not None:
+            fast_log.close()  # the result's arrays become contiguous copies of the logged rows
         res.truncate(last + 1)
         np.subtract(res.q, res.qd, out=res.e1)  # e1 = q - x_d, the same operation as in the controller
         for cb_ in callbacks:
