@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
+
+# The suite pins the numpy path's results bit for bit (and compares runs of this process with
+# CLI subprocesses, which inherit this): it runs that path unless BLF_PIN_FAST=1 is given.
+# tests/test_fast.py runs the compiled path (blf_pin.fast) against it, always.
+os.environ.setdefault("BLF_PIN_FAST", "0")
 from reference import SCENARIOS, TWO_LINK
 
 
