@@ -11,11 +11,15 @@ $(VENV)/.base: pyproject.toml
 	$(PY) -m pip install --quiet -e .
 	touch $@
 
-$(VENV)/.test: $(VENV)/.base pyproject.toml
-	$(PY) -m pip install --quiet -e '.[test,mujoco,dask,pandas,progress]'
+$(VENV)/.fast: $(VENV)/.base pyproject.toml
+	$(PY) -m pip install --quiet -e '.[fast]'
 	touch $@
 
-demo: $(VENV)/.base
+$(VENV)/.test: $(VENV)/.base pyproject.toml
+	$(PY) -m pip install --quiet -e '.[test,mujoco,dask,pandas,progress,fast]'
+	touch $@
+
+demo: $(VENV)/.fast
 	$(VENV)/bin/blf-pin run scenarios/paper_case2.yaml
 
 test: $(VENV)/.test
@@ -25,7 +29,7 @@ test: $(VENV)/.test
 schema: $(VENV)/.base
 	$(PY) -m blf_pin.schema
 
-bench: $(VENV)/.base
+bench: $(VENV)/.fast
 	$(PY) benchmarks/bench_steps.py
 
 lint: $(VENV)/.test

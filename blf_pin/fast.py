@@ -27,6 +27,7 @@ argument on top of ~0.3 us).
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import os
 import time
@@ -35,18 +36,23 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-try:  # the optional extra `blf-pin[fast]`
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised in a subprocess by the tests
-    _numba = None
-
 if TYPE_CHECKING:
     from .component import Controller
     from .plant import PinocchioPlant
 
-AVAILABLE: bool = _numba is not None
+
+def _numba_present() -> bool:
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):  # e.g. sys.modules["numba"] = None
+        return False
+
+
+AVAILABLE: bool = _numba_present()  # numba is imported (and the kernels compiled) on first use only
 INSTALL_HINT = "numba is not installed: pip install 'blf-pin[fast]' (or pip install numba)"
 _enabled: bool = AVAILABLE and os.environ.get("BLF_PIN_FAST", "1") != "0"
+_KERNELS: list[str] = []  # module functions compiled by _compile, helpers first
+_compiled = False
 
 
 def use(flag: bool) -> bool:
@@ -67,7 +73,26 @@ def enabled() -> bool:
 
 
 def _jit(f: Callable) -> Callable:
-    return _numba.njit(cache=True, nogil=True, error_model="numpy")(f) if _numba is not None else f
+    """Mark f as a kernel: a plain function until _compile replaces it by numba's dispatcher."""
+    _KERNELS.append(f.__name__)
+    return f
+
+
+def _compile() -> bool:
+    """Import numba and make every kernel a dispatcher (compiled on its first call, or loaded from
+    the cache); False when numba cannot be imported (the numpy path is then taken)."""
+    global _compiled, AVAILABLE, _enabled
+    if not _compiled:
+        try:
+            import numba
+        except ImportError:
+            AVAILABLE = _enabled = False
+            return False
+        g = globals()
+        for name in _KERNELS:
+            g[name] = numba.njit(cache=True, nogil=True, error_model="numpy")(g[name])
+        _compiled = True
+    return True
 
 
 # ---------------------------------------------------------------- controller workspace rows
@@ -377,14 +402,14 @@ class FastController:
 def for_controller(ctrl: Controller) -> FastController | None:
     """The compiled step of `ctrl`, or None (numba missing or off, or a barrier/observer of its own)."""
     codes = controller_code(ctrl)
-    return None if codes is None else FastController(ctrl, codes)
+    return None if codes is None or not _compile() else FastController(ctrl, codes)
 
 
 def for_plant(plant: PinocchioPlant) -> FastPlant | None:
     """The compiled RK4 step of `plant`, or None (numba missing or off, a subclass, an extra torque)."""
     from .plant import PinocchioPlant
 
-    if not _enabled or type(plant) is not PinocchioPlant or plant.extra_torque is not None:
+    if not _enabled or type(plant) is not PinocchioPlant or plant.extra_torque is not None or not _compile():
         return None
     return FastPlant(plant)
 
@@ -461,7 +486,7 @@ def logger(res: Any, plant: Any, ctrl: Controller) -> Callable[..., None] | None
     """
     from .component import Controller
 
-    if not _enabled or type(ctrl) is not Controller:
+    if not _enabled or type(ctrl) is not Controller or not _compile():
         return None
     exact = getattr(plant, "disturbance_torque", None) is not None and getattr(plant, "model", None) is ctrl.model
     if exact and not isinstance(getattr(plant, "_fast", None), FastPlant):
@@ -487,7 +512,7 @@ def logger(res: Any, plant: Any, ctrl: Controller) -> Callable[..., None] | None
 def compile_all(n: int = 2) -> float:
     """Compile (or load from the cache) every kernel for n joints; returns the seconds it took."""
     t0 = time.perf_counter()
-    if AVAILABLE:
+    if AVAILABLE and _compile():
         w, pw, sig = workspace(n), np.zeros((PLANT_ROWS, max(n, _PLANT_WIDTH))), np.zeros((3, 6 * n))
         x, M, log = np.zeros(n), np.eye(n), np.zeros((1, 9, n))
         w[SCAL] = 0.0
@@ -500,5 +525,5 @@ def compile_all(n: int = 2) -> float:
 
 
 def kernels() -> dict[str, Any]:
-    """The kernels by name (compiled dispatchers with numba; `.py_func` is the Python source)."""
+    """The kernels by name (numba's dispatchers once compiled; `.py_func` is the Python source)."""
     return {f.__name__: f for f in (ctrl_step, plant_begin, plant_stage, plant_finish, log_lumped)}
