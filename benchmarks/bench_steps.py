@@ -9,8 +9,8 @@ the other in each round (so that a change of the machine's load hits all of them
 - `compiled`: blf_pin.run with the compiled step (blf_pin.fast; needs numba);
 - `numpy`: blf_pin.run on the numpy path (blf_pin.fast.use(False));
 - `floor`: the Pinocchio calls the compiled step makes (CRBA + RNEA for the controller, per
-  RK4 stage one ABA and, with a C0 b(t) disturbance, one gravity-free ABA), through
-  blf_pin.model, alone in a Python loop: what a Python loop making these calls costs at least
+  RK4 stage one ABA and, with a C0 b(t) disturbance, one gravity-free ABA), as bound by
+  RobotModel.bound_calls, alone in a Python loop: what a Python loop making these calls costs at least
   (the numpy path makes a Coriolis matrix per stage instead of the second ABA: dearer);
 - `hand-rolled`: the same closed loop written in straightforward numpy around the same
   Pinocchio calls, as a user would write it (`numpy_loop` below; it reproduces the run's
@@ -69,13 +69,14 @@ def pinocchio_floor(s, steps: int) -> tuple[float, float]:
     """(us/step, median per-step us) of the Pinocchio calls one step makes, alone."""
     model = s.robot
     q, dq, tau = s.q0.copy(), s.dq0.copy() + 0.1, np.zeros(s.n)
-    terms, product, forward = model.dynamics_terms, model.velocity_product_acceleration, model.forward_dynamics
+    crba, nle, forward, product = model.bound_calls()
     with_C = s.disturbance.C0 is not None
     stamps: list[int] = []
     app = stamps.append
     t0 = time.perf_counter()
     for _ in range(steps):
-        terms(q, dq, False)
+        crba(q)
+        nle(q, dq)
         for _ in range(4):
             forward(q, dq, tau)
             if with_C:

@@ -381,7 +381,10 @@ class FastController:
         w[SCAL] = 0.0
         w[SCAL, 1], w[SCAL, 2] = codes
         self.grid = Grid(ctrl._sample, ctrl.dt, ctrl.n)
-        self.terms_at = ctrl.model.dynamics_terms
+        from .model import DynamicsTerms
+
+        calls = ctrl.model.bound_calls()
+        self.crba, self.nle, self.terms = calls.mass_matrix, calls.nonlinear_effects, DynamicsTerms
         self.tau = w[TAU, :ctrl.n]
 
     def reset(self) -> None:
@@ -394,8 +397,10 @@ class FastController:
 
     def step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         sig, i = self.grid.at(t)
-        terms = self.ctrl.terms = self.terms_at(q, dq, False)
-        self.ctrl._u2max = ctrl_step(self.w, sig, i, q, dq, terms.M, terms.nle)
+        M, nle = self.crba(q), self.nle(q, dq)
+        ctrl = self.ctrl
+        ctrl.terms = self.terms(M, nle, None)
+        ctrl._u2max = ctrl_step(self.w, sig, i, q, dq, M, nle)
         return self.tau
 
 
@@ -429,8 +434,8 @@ class FastPlant:
         self.has_b = plant.disturbance.C0 is not None
         w[P_SCAL, 5] = 1.0 if self.has_b else 0.0
         self.grid = Grid(plant._sample, plant.dt, n, 2)
-        model = plant.model
-        self.forward, self.product = model.forward_dynamics, model.velocity_product_acceleration
+        calls = plant.model.bound_calls()
+        self.forward, self.product = calls.forward_dynamics, calls.velocity_product_acceleration
         self.stage_q, self.stage_w, self.half_b = w[PS_Q, :n], w[PS_W, :n], w[PS_BH, :n]
         self.u, self.ddq0 = w[P_U, :n], w[P_DDQ0, :n]
         self.t = math.nan  # start of the last step

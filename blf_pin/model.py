@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import NamedTuple
 
@@ -26,6 +27,19 @@ class DynamicsTerms(NamedTuple):
     M: np.ndarray  # M0(q) [kg m^2], symmetric
     nle: np.ndarray  # C0(q, q') q' + G0(q) [N m]
     C: np.ndarray | None  # C0(q, q') [N m s], None when not asked for
+
+
+class BoundCalls(NamedTuple):
+    """RobotModel.bound_calls(): Pinocchio calls bound to one model and data."""
+
+    mass_matrix: Callable[[np.ndarray], np.ndarray]  # q -> M0(q)
+    nonlinear_effects: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (q, q') -> C0 q' + G0
+    forward_dynamics: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, q', tau) -> q''
+    velocity_product_acceleration: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (q, b) -> -M0^-1 C0(q, b) b
+
+
+def _aba_zero_tau(model: pin.Model, data: pin.Data, zero: np.ndarray, q: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return pin.aba(model, data, q, b, zero)
 
 
 @dataclass(frozen=True)
@@ -182,7 +196,9 @@ class RobotModel:
             raise ModelError(f"{self.source or self.name}: armature must be {self.n} finite values >= 0, "
                              f"got {a.tolist()}")
         self.model.armature = a
-        self._no_gravity = None  # rebuilt on next use with this armature
+        nog = self.__dict__.get("_no_gravity")
+        if nog is not None:  # the gravity-free copy follows (in place: bound calls stay valid)
+            nog[0].armature = a
 
     def neutral(self) -> np.ndarray:
         """Neutral configuration [rad or m] (zeros for revolute and prismatic joints)."""
@@ -241,12 +257,27 @@ class RobotModel:
         stage of a C0 b(t) disturbance in two ABA calls (blf_pin.fast). The gravity-free copy of
         the model is made on first use (and again after set_armature).
         """
+        nog = self._gravity_free()
+        return pin.aba(nog[0], nog[1], q, b, self._zero)
+
+    def _gravity_free(self) -> tuple[pin.Model, pin.Data]:
         nog = self.__dict__.get("_no_gravity")
         if nog is None:
             m = pin.Model(self.model)
             m.gravity.linear = np.zeros(3)
             nog = self._no_gravity = (m, m.createData())
-        return pin.aba(nog[0], nog[1], q, b, self._zero)
+        return nog
+
+    def bound_calls(self) -> BoundCalls:
+        """CRBA, RNEA's C0 q' + G0, ABA and velocity_product_acceleration as functions of the
+        state only, bound to this model's data (functools.partial: the methods' calls without
+        their Python frame, for compiled loops, blf_pin.fast). CRBA is the mirroring method on
+        builds that leave the lower triangle unfilled."""
+        m, d = self.model, self.data
+        nog_m, nog_d = self._gravity_free()
+        crba = self._crba if self._mirror else partial(pin.crba, m, d)
+        return BoundCalls(crba, partial(pin.nonLinearEffects, m, d), partial(pin.aba, m, d),
+                          partial(_aba_zero_tau, nog_m, nog_d, self._zero))
 
     def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Generalised momentum M0(q) q' [N m s]."""
