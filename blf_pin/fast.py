@@ -389,7 +389,8 @@ class FastController:
 
     def reset(self) -> None:
         """After the observer's reset: its state becomes a view of the workspace (kept current)."""
-        obs, w, n = self.ctrl.observer, self.w, self.ctrl.n
+        obs: Any = self.ctrl.observer  # a NonlinearObserver (controller_code)
+        w, n = self.w, self.ctrl.n
         if obs is not None:
             decay = np.exp(-obs.kf * self.ctrl.dt)  # as NonlinearObserver.advance
             w[KF, :n], w[DECAY, :n], w[GAIN, :n], w[DELTA, :n] = obs.kf, decay, 1.0 - decay, obs.delta
@@ -480,7 +481,7 @@ class FastPlant:
         return f + np.dot(M, a)
 
 
-def logger(res: Any, plant: Any, ctrl: Controller) -> Callable[..., None] | None:
+def logger(res: Any, plant: Any, ctrl: Controller) -> Any:
     """log(k, q, dq, ddq): row k of every signal in one compiled call, or None (the numpy logging).
 
     The result's arrays become views of one block (N, 9, n) for the run; `log.close()` makes
@@ -503,7 +504,7 @@ def logger(res: Any, plant: Any, ctrl: Controller) -> Callable[..., None] | None
     cw, kernel = ctrl._w, log_lumped
 
     def log(k: int, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
-        terms = ctrl.terms
+        terms: Any = ctrl.terms  # set by the step just taken
         kernel(block, k, q, dq, cw, terms.M, terms.nle, ddq)
 
     def close() -> None:

@@ -258,3 +258,12 @@ def test_use_switches_new_objects_only():
         ctrl = Controller.from_scenario(s)
     with path(False):
         assert ctrl._fast is not None and Controller.from_scenario(s)._fast is None
+
+
+def test_import_does_not_load_numba_a_compiled_object_does():
+    code = ("import sys, blf_pin\nprint('numba' in sys.modules)\n"
+            f"blf_pin.Controller.from_scenario(blf_pin.load_scenario({str(SCENARIOS / 'paper_case2.yaml')!r}))\n"
+            "print('numba' in sys.modules)\n")
+    done = _python(code, BLF_PIN_FAST="1")
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True"]
