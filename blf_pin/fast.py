@@ -337,11 +337,12 @@ class Grid:
         i = k - self._base
         if 0 <= i < self._len and t == k * self._dt:
             return self._chunk, i
-        if abs(t - k * self._dt) > self._tol * self._dt or k < 0:
+        if abs(t - k * self._dt) > self._tol * self._dt or k < 0:  # off the grid: at t itself
             return self._stack(t + self._h * np.arange(self._s + 1)), 0
-        self._base, self._len = k, min(self._most, max(self._first, k))
-        self._chunk = self._stack(np.arange(self._s * k, self._s * (k + self._len) + 1) * self._h)
-        return self._chunk, 0
+        if not 0 <= i < self._len:  # the chunk of steps k, k + 1, ...
+            self._base, self._len, i = k, min(self._most, max(self._first, k)), 0
+            self._chunk = self._stack(np.arange(self._s * k, self._s * (k + self._len) + 1) * self._h)
+        return self._chunk, i
 
     def _stack(self, times: np.ndarray) -> np.ndarray:
         parts = self._sample(times)

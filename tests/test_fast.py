@@ -267,3 +267,25 @@ def test_import_does_not_load_numba_a_compiled_object_does():
     done = _python(code, BLF_PIN_FAST="1")
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["False", "True"]
+
+
+def test_times_near_the_grid_use_the_grid_rows_on_both_paths():
+    # an accumulated t += dt is within 1e-6 dt of the grid: the grid's rows (not re-tabulated
+    # per call), the same x_d and k_q as the numpy path, and a call costs what a step does
+    s = load_scenario(SCENARIOS / "paper_case2.yaml")
+    q, dq = s.q0 + 0.01, s.dq0 + 0.1
+    out = {}
+    for compiled in (False, True):
+        with path(compiled):
+            ctrl = Controller.from_scenario(s)
+        ctrl.reset(q, dq)
+        t, rows = 2.5, []
+        for _ in range(3000):
+            ctrl.step(t, q, dq)
+            rows.append(np.concatenate([ctrl.last.xd, ctrl.last.kq, ctrl.last.dkq]))
+            t += s.dt
+        out[compiled] = np.array(rows)
+    assert np.array_equal(out[True], out[False])
+    grid = fast.Grid(lambda times: (times[:, None],), s.dt, 1)
+    chunk, i = grid.at(2.5)
+    assert grid.at(2.5 + 3 * s.dt + 1e-12) == (chunk, i + 3)  # same chunk object, next rows
