@@ -15,8 +15,9 @@ One step at t = k dt, in order; each stage is where later work slots in:
 4. law: the nominal model's M0 and C0 q' + G0 (C0 too if the observer asks), the observer's
    f_hat at this state, then BLFController.virtual_into (eqs. 21-25) and torque_into (eq. 33)
    into preallocated buffers. Both are elementwise over a leading axis except the barrier's
-   max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n)); a compiled
-   path (issue 13) replaces this stage by one call on the same buffers.
+   max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n)). The
+   compiled path (issue 13, blf_pin.fast: built-in barriers and observers, numba installed)
+   does stages 1-6 as CRBA + RNEA and one kernel call on the same buffers.
 5. actuator: none yet: the applied torque is the law's. Clipping to the effort limits and
    anti-windup (issue 9) go here, between `torque_into` and the observer.
 6. observer: advanced over [t, t + dt) with the applied torque.
@@ -126,6 +127,8 @@ class Controller:
                                 "f_hat": self._fhat, "tau": o.tau}, self)
         self._ready = False
         self._fast = _fast.for_controller(self)  # None: the numpy path (numba off, or a barrier of one's own)
+        if self._fast is not None:
+            self._step = self._fast.step  # type: ignore[method-assign]  # stages 1-6 compiled (blf_pin.fast)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
@@ -186,8 +189,6 @@ class Controller:
     def _step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """The step without input checks (blf_pin.simulate checks the state itself); returns the
         controller's own tau buffer, valid until the next step."""
-        if self._fast is not None:  # stages 1-6 compiled (blf_pin.fast)
-            return self._fast.step(t, q, dq)
         xd, dxd, ddxd, kq, dkq, ddkq = self._table.at(t)  # 1. signals
         out = self._out
         np.subtract(q, xd, out.e1)  # 2. errors
