@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
+from . import fast as _fast
 from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -190,6 +191,9 @@ def _cmd_run(args) -> int:
     _make_folder("--out", out)
     if args.record is not None:
         _make_folder("--record", args.record.parent)
+    compiled = _fast.prepare()  # the compiled step's kernels (issue 13) loaded before the loop starts
+    if compiled:
+        print(compiled, flush=True)
     print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
           f"{s.n} joints", flush=True)
     result = run(s, callbacks=callbacks)

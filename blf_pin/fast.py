@@ -531,6 +531,19 @@ def compile_all(n: int = 2) -> float:
     return time.perf_counter() - t0
 
 
+def prepare() -> str | None:
+    """Compile (or load from numba's cache) the kernels now, when the compiled path is on, so that
+    a run's first step does not; a line saying how long it took when they were compiled anew
+    (not loaded), else None. `blf-pin run` calls it before it starts the loop."""
+    if not _enabled:
+        return None
+    seconds = compile_all()
+    misses = sum(sum(k.stats.cache_misses.values()) for k in kernels().values() if hasattr(k, "stats"))
+    if not misses:
+        return None
+    return f"compiled the step's kernels in {seconds:.1f} s (numba; cached for later runs)"
+
+
 def kernels() -> dict[str, Any]:
     """The kernels by name (numba's dispatchers once compiled; `.py_func` is the Python source)."""
     return {f.__name__: f for f in (ctrl_step, plant_begin, plant_stage, plant_finish, log_lumped)}

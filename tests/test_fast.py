@@ -289,3 +289,13 @@ def test_times_near_the_grid_use_the_grid_rows_on_both_paths():
     grid = fast.Grid(lambda times: (times[:, None],), s.dt, 1)
     chunk, i = grid.at(2.5)
     assert grid.at(2.5 + 3 * s.dt + 1e-12) == (chunk, i + 3)  # same chunk object, next rows
+
+
+def test_prepare_loads_the_kernels_before_a_run():
+    # blf-pin run calls prepare() before its loop (a Ctrl-C in the first second then finds the
+    # loop running, tests/test_cli.py): nothing to say when the cache was warm or the path is off
+    fast.compile_all()
+    with path(True):
+        assert fast.prepare() is None
+    with path(False):
+        assert fast.prepare() is None
