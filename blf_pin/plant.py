@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 import numpy as np
 
 from . import fast as _fast
+from .checks import number
 from .exceptions import ModelError
 from .signals import Disturbance, SignalTable
 
@@ -71,8 +72,7 @@ class PinocchioPlant:
 
     def __init__(self, model: RobotModel, dt: float, disturbance: Disturbance | None = None,
                  extra_torque: ExtraTorque | None = None) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ModelError(f"PinocchioPlant: dt = {dt!r} must be a positive number of seconds")
+        dt = number(dt, "PinocchioPlant.dt", positive=True)
         if extra_torque is not None and not callable(extra_torque):
             raise ModelError(f"PinocchioPlant: extra_torque = {extra_torque!r} must be a function (q, dq) -> torque")
         self.model = model

@@ -23,9 +23,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import fast as _fast
+from .checks import number, per_joint
 from .component import Controller
-from .exceptions import ConstraintBreach, Interrupted, ModelError, SimulationError
-from .plant import Plant, PinocchioPlant
+from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ModelError, ScenarioError, SimulationError
+from .plant import PinocchioPlant, Plant
 from .result import SimResult
 
 if TYPE_CHECKING:
@@ -54,6 +55,7 @@ def simulate(
     Callbacks are called after every step as cb(step, t, q, x_d, e1, k_q) (the last three are
     the controller's buffers: copy what you keep).
     """
+    _check_run_args(plant, controller, q0, dq0, duration, callbacks)
     dt = controller.dt
     if plant.dt != dt:
         raise ModelError(f"simulate: the plant's dt = {plant.dt} s differs from the controller's dt = {dt} s")
@@ -135,10 +137,13 @@ def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np
     """f of the step just taken, from (q'' at its start, tau): see the module docstring."""
     exact = getattr(plant, "disturbance_torque", None)
     if exact is not None and getattr(plant, "model", None) is controller.model:
-        return lambda ddq, tau: exact(controller.terms.M)
+        return lambda ddq, tau: exact(controller.terms.M)  # type: ignore[union-attr]
 
     def lumped(ddq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        terms = controller.terms  # the nominal model at the state the controller saw
+        # the nominal model at the state the controller saw: the plant's own while the
+        # controller reads plant.q, plant.dq (sensing between them would need the true state's)
+        terms = controller.terms
+        assert terms is not None  # set by the step just taken
         return np.dot(terms.M, ddq) + terms.nle - tau
 
     return lumped
@@ -169,6 +174,7 @@ def run(
     stop_on_breach: bool = True,
 ) -> SimResult:
     """Simulate a loaded scenario (optionally under another barrier) on the Pinocchio plant."""
+    _check_scenario(scenario)
     return simulate(
         PinocchioPlant(scenario.robot, scenario.dt, scenario.disturbance),
         Controller.from_scenario(scenario, barrier),
@@ -179,3 +185,40 @@ def run(
         stop_on_breach=stop_on_breach,
         name=scenario.name,
     )
+
+
+# ---------------------------------------------------------------------- argument checks
+_MAX_STEPS = 10**10  # beyond any memory: a run logs 9 n floats per step
+
+
+def _check_scenario(scenario: object) -> None:
+    from .scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise InputTypeError(f"expected a Scenario (blf_pin.load_scenario(path)), got {type(scenario).__name__}",
+                             key="run")
+
+
+def _check_run_args(plant, controller, q0, dq0, duration, callbacks) -> None:
+    """simulate()'s arguments, checked once before the loop: types, one size n for the initial
+    state, a finite initial state, 0 < dt <= duration, a whole number of steps."""
+    if not isinstance(controller, Controller):
+        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario(scenario)), got "
+                             f"{type(controller).__name__}", key="controller")
+    if not all(callable(getattr(plant, m, None)) for m in ("reset", "step")) or not hasattr(plant, "dt"):
+        raise InputTypeError(f"expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got {type(plant).__name__}",
+                             key="plant")
+    n = len(controller.joint_names)
+    per_joint(q0, "q0", n=n, positive=False)
+    per_joint(dq0, "dq0", n=n, positive=False)
+    duration = number(duration, "duration", positive=True)
+    dt = controller.dt
+    if dt > duration:
+        raise ScenarioError(f"must not exceed duration = {duration:g} s, got {dt:g}", key="dt")
+    ratio = duration / dt
+    if not ratio < _MAX_STEPS:
+        raise ScenarioError(f"duration / dt = {ratio:.3g} steps is more than any run can log", key="duration")
+    if abs(round(ratio) * dt - duration) > 1e-9 * duration:
+        raise ScenarioError(f"duration = {duration:g} s is not a whole number of steps of {dt:g} s", key="dt")
+    if isinstance(callbacks, (str, bytes)) or not all(callable(cb) for cb in callbacks):
+        raise InputTypeError("expected a sequence of callables cb(step, t, q, x_d, e1, k_q)", key="callbacks")
