@@ -17,8 +17,9 @@ One step at t = k dt, in order; each stage is where later work slots in:
    f_hat at this state, then BLFController.virtual_into (eqs. 21-25) and torque_into (eq. 33)
    into preallocated buffers. Both are elementwise over a leading axis except the barrier's
    max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n); store its
-   gains as (B, n) too: numpy buffers a broadcast (n,) operand); a compiled path (issue 13)
-   replaces this stage by one call on the same buffers.
+   gains as (B, n) too: numpy buffers a broadcast (n,) operand). The compiled path
+   (issue 13, blf_pin.fast: built-in barriers and observers, numba installed) does stages 1-6
+   as CRBA + RNEA and one kernel call on the same buffers.
 5. actuator: none yet: the applied torque is the law's. Issue 9 (blf_pin.saturation) slots in
    here: tau_cmd = eq. 33 + AuxiliaryAntiWindup.correction, tau = clip_torque(tau_cmd,
    effort), the auxiliary state advanced with tau - tau_cmd, and last.tau the applied torque.
@@ -35,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import fast as _fast
 from .checks import number
 from .controller import BLFController, LawBuffers
 from .exceptions import InputTypeError, ModelError, SimulationError
@@ -130,14 +132,19 @@ class Controller:
         self._terms_at = model.dynamics_terms
         self._need_C = bool(getattr(observer, "needs_coriolis", False))
         self._table = SignalTable(self._sample, self.dt)
-        self._out = LawBuffers.full(self._shape)
-        self._xd, self._kq, self._dkq, self._fhat = (np.full(n, np.nan) for _ in range(4))
+        # the law's buffers, x_d, k_q, k_q', f_hat: rows of one workspace (the compiled path's, issue 13)
+        self._w = _fast.workspace(n)
+        self._out = LawBuffers(*self._w[:9, :n])
+        self._xd, self._kq, self._dkq, self._fhat = self._w[9:13, :n]
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
                                 "f_hat": self._fhat, "tau": o.tau}, self)
         self._ready = False
+        self._fast = _fast.for_controller(self)  # None: the numpy path (numba off, or a barrier of one's own)
+        if self._fast is not None:
+            self._step = self._fast.step  # type: ignore[method-assign]  # stages 1-6 compiled (blf_pin.fast)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
@@ -161,6 +168,8 @@ class Controller:
         self._check_finite("reset", 0.0, q0, dq0)
         if self.observer is not None:
             self.observer.reset(self._terms_at(q0, dq0, self._need_C), dq0)
+        if self._fast is not None:
+            self._fast.reset()
         for a in (*self._out, self._xd, self._kq, self._dkq):
             a.fill(np.nan)
         self._fhat.fill(np.nan if self.observer is not None else 0.0)
