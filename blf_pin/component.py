@@ -10,15 +10,17 @@ One step at t = k dt, in order; each stage is where later work slots in:
 1. signals: x_d, x_d', x_d'', k_q, k_q', k_q'' at t, tabulated on the control grid a chunk at a
    time (blf_pin.signals.SignalTable); a t off the grid is evaluated at t itself.
 2. errors: e1 = q - x_d, e1' = q' - x_d'.
-3. bound: the rows of k_q. Asymmetric bounds (issue 9) choose k per joint from the side of e1
-   here (k_b where e1 > 0, else k_a, with their derivatives) into the same kq/dkq buffers.
+3. bound: the rows of k_q; with asymmetric limits (blf_pin.limits, DESIGN.md section 6) k, k', k''
+   per joint from the side of e1 (k_b = upper - x_d where e1 > 0, else k_a = x_d - lower), so
+   that u2max < 1 means lower < q < upper.
 4. law: the nominal model's M0 and C0 q' + G0 (C0 too if the observer asks), the observer's
    f_hat at this state, then BLFController.virtual_into (eqs. 21-25) and torque_into (eq. 33)
    into preallocated buffers. Both are elementwise over a leading axis except the barrier's
    max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n)); a compiled
    path (issue 13) replaces this stage by one call on the same buffers.
-5. actuator: none yet: the applied torque is the law's. Clipping to the effort limits and
-   anti-windup (issue 9) go here, between `torque_into` and the observer.
+5. actuator (blf_pin.saturation, only when the scenario clips): tau_cmd = the law's torque (plus
+   the auxiliary anti-windup correction (K2 - M0 K_xi) xi), tau = clip(tau_cmd, -effort, effort),
+   xi advanced with Delta = tau - tau_cmd. Without saturation the stage is skipped.
 6. observer: advanced over [t, t + dt) with the applied torque.
 
 `step` checks its inputs (shapes, finiteness) and returns a new array; the law's own arrays
@@ -34,10 +36,13 @@ import numpy as np
 
 from .controller import BLFController, LawBuffers
 from .exceptions import ModelError, SimulationError
+from .limits import select_side
 from .signals import Bound, SignalTable, Sinusoid
 
 if TYPE_CHECKING:
     from .barrier import Barrier
+    from .limits import JointLimits
+    from .saturation import Actuators
     from .model import DynamicsTerms, RobotModel
     from .observer import Observer
     from .scenario import Scenario
@@ -49,13 +54,17 @@ class StepValues:
     """The values of the controller's last step, by name: read-only views of its buffers.
 
     Per joint [SI]: xd (x_d), e1, de1 (e1'), e2, alpha, dalpha (alpha'), phi (dV/de1), kq, dkq
-    (the bound and its rate), f_hat (0 without observer), tau (the applied torque); and
+    (the bound and its rate; with asymmetric limits, of the side of e1), f_hat (0 without
+    observer), tau (the applied torque), tau_cmd (the law's; tau itself without an actuator
+    stage), xi (the anti-windup state [rad/s], 0 without compensation); and
     u2max = max_j (e1_j / k_q,j)^2 (the bound is breached when it reaches 1). NaN before the
     first step. The arrays change in place at every step: copy what you keep.
     """
 
-    __slots__ = ("xd", "e1", "de1", "e2", "alpha", "dalpha", "phi", "kq", "dkq", "f_hat", "tau", "_owner")
-    NAMES = ("xd", "e1", "de1", "e2", "alpha", "dalpha", "phi", "kq", "dkq", "f_hat", "tau", "u2max")
+    __slots__ = ("xd", "e1", "de1", "e2", "alpha", "dalpha", "phi", "kq", "dkq", "f_hat", "tau", "tau_cmd", "xi",
+                 "_owner")
+    NAMES = ("xd", "e1", "de1", "e2", "alpha", "dalpha", "phi", "kq", "dkq", "f_hat", "tau", "tau_cmd", "xi",
+             "u2max")
 
     def __init__(self, arrays: dict[str, np.ndarray], owner: Controller) -> None:
         for name, a in arrays.items():
@@ -84,11 +93,13 @@ class Controller:
 
     `model` is the nominal model (M0, C0, G0); `law` the BLFController (gains and barrier);
     `reference` x_d(t) [rad]; `bound` k_q(t) [rad]; `dt` the control period [s] (the observer
-    advances by dt per step); `observer` None or an Observer (blf_pin.observer).
+    advances by dt per step); `observer` None or an Observer (blf_pin.observer); `limits`
+    asymmetric JointLimits (replacing `bound`'s k_q); `actuators` the actuator stage.
     """
 
     def __init__(self, model: RobotModel, law: BLFController, reference: Sinusoid, bound: Bound, dt: float,
-                 observer: Observer | None = None) -> None:
+                 observer: Observer | None = None, *, limits: JointLimits | None = None,
+                 actuators: Actuators | None = None) -> None:
         n = model.n
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ModelError(f"Controller: dt = {dt!r} must be a positive number of seconds")
@@ -113,21 +124,29 @@ class Controller:
         self._shape = (n,)
         self._terms_at = model.dynamics_terms
         self._need_C = bool(getattr(observer, "needs_coriolis", False))
-        self._table = SignalTable(self._sample, self.dt)
+        self.limits = limits
+        self.actuators = actuators if actuators is not None and actuators.clips else None
+        self._table = SignalTable(self._sample if limits is None else self._sample_sides, self.dt)
         self._out = LawBuffers.full(self._shape)
         self._xd, self._kq, self._dkq, self._fhat = (np.full(n, np.nan) for _ in range(4))
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
+        self._tau_cmd, self._xi = np.full(n, np.nan), np.zeros(n)
+        self._effort = self.actuators.effort if self.actuators is not None else None
+        self._aw = self.actuators.make_compensation() if self.actuators is not None else None
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
-                                "f_hat": self._fhat, "tau": o.tau}, self)
+                                "f_hat": self._fhat, "tau": o.tau,
+                                "tau_cmd": self._tau_cmd if self.actuators is not None else o.tau,
+                                "xi": self._xi}, self)
         self._ready = False
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
         """The scenario's controller (optionally under another barrier): robot, gains, x_d, k_q, observer."""
         return cls(scenario.robot, scenario.make_controller(barrier), scenario.reference, scenario.bound,
-                   scenario.dt, scenario.make_observer())
+                   scenario.dt, scenario.make_observer(), limits=getattr(scenario, "limits", None),
+                   actuators=getattr(scenario, "actuators", None))
 
     @property
     def barrier(self) -> Barrier:
@@ -137,6 +156,11 @@ class Controller:
         ref = self.reference.sample(t)
         return (ref.value, ref.d1, ref.d2, *self.bound.sample_kq(t))
 
+    def _sample_sides(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
+        """x_d with its derivatives, then both sides' (k, k', k'') rows (T, 3, n) (limits.SideBounds)."""
+        ref = self.reference.sample(t)
+        return (ref.value, ref.d1, ref.d2, *self.limits.sample_k(t, ref))  # type: ignore[union-attr]
+
     # ----------------------------------------------------------------- state
     def reset(self, q0: np.ndarray, dq0: np.ndarray) -> None:
         """Start a run at (q0, q'0) [rad, rad/s]: the observer's state (f_hat(0) = 0 for eq. 30)."""
@@ -145,8 +169,11 @@ class Controller:
         self._check_finite("reset", 0.0, q0, dq0)
         if self.observer is not None:
             self.observer.reset(self._terms_at(q0, dq0, self._need_C), dq0)
-        for a in (*self._out, self._xd, self._kq, self._dkq):
+        for a in (*self._out, self._xd, self._kq, self._dkq, self._tau_cmd):
             a.fill(np.nan)
+        self._xi.fill(0.0)
+        if self._aw is not None:
+            self._aw.reset()
         self._fhat.fill(np.nan if self.observer is not None else 0.0)
         self._u2max = math.nan
         self.terms = None
@@ -180,11 +207,16 @@ class Controller:
     def _step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """The step without input checks (blf_pin.simulate checks the state itself); returns the
         controller's own tau buffer, valid until the next step."""
-        xd, dxd, ddxd, kq, dkq, ddkq = self._table.at(t)  # 1. signals
         out = self._out
-        np.subtract(q, xd, out.e1)  # 2. errors
+        if self.limits is None:
+            xd, dxd, ddxd, kq, dkq, ddkq = self._table.at(t)  # 1. signals
+            np.subtract(q, xd, out.e1)  # 2. errors
+        else:
+            xd, dxd, ddxd, a, b = self._table.at(t)
+            np.subtract(q, xd, out.e1)
+            kq, dkq, ddkq = select_side(out.e1, a, b)  # 3. bound: the side of e1
         np.subtract(dq, dxd, out.de1)
-        self._xd[...] = xd  # 3. bound (issue 9: k from the side of e1, into kq / dkq)
+        self._xd[...] = xd  # 3. bound
         self._kq[...] = kq
         self._dkq[...] = dkq
         law = self.law  # 4. law
@@ -196,10 +228,24 @@ class Controller:
             f_hat = observer.estimate(terms, dq)
             self._fhat[...] = f_hat
         tau = law.torque_into(out, terms.M, terms.nle, f_hat)
-        # 5. actuator: tau is applied as the law asks (issue 9: clip / anti-windup here)
+        if self._effort is not None:  # 5. actuator
+            self._actuate(tau, terms.M)
         if observer is not None:
             observer.advance(tau, self.dt)  # 6. observer, fed the applied torque
         return tau
+
+    def _actuate(self, tau: np.ndarray, M: np.ndarray) -> None:
+        """tau (the law's buffer) becomes the applied torque: tau_cmd = tau + the anti-windup
+        correction, tau = clip(tau_cmd, -effort, effort); xi advances with tau - tau_cmd."""
+        cmd, aw = self._tau_cmd, self._aw
+        if aw is not None:
+            np.add(tau, aw.correction(M, self.law.K2), cmd)
+        else:
+            cmd[...] = tau
+        np.minimum(np.maximum(cmd, -self._effort, tau), self._effort, tau)
+        if aw is not None:
+            aw.advance(M, tau - cmd, self.dt)
+            self._xi[...] = aw.xi
 
     # ----------------------------------------------------------------- checks
     def _vector(self, where: str, name: str, x: Any) -> np.ndarray:

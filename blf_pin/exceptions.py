@@ -51,13 +51,20 @@ class SimulationError(BlfError):
 class ConstraintBreach(SimulationError):
     """|e1_j| >= k_q,j at a control step: the barrier's bound was breached in discrete time."""
 
-    def __init__(self, *, t: float, step: int, joint: str, e1: float, k_q: float):
+    def __init__(self, *, t: float, step: int, joint: str, e1: float, k_q: float,
+                 limit: tuple[str, float, float] | None = None):
         self.joint = joint
         self.e1 = e1
         self.k_q = k_q
+        self.limit = limit  # asymmetric bounds: ("lower" or "upper", q, the limit) [rad]
+        if limit is None:
+            what = f"|e1| = {abs(e1):.6g} >= k_q = {k_q:.6g}"
+        else:
+            side, q, value = limit
+            what = f"q = {q:.6g} {'<=' if side == 'lower' else '>='} {side} = {value:.6g}"
         super().__init__(
             f"constraint breached at t = {t:.6g} s (step {step}): joint {joint} has "
-            f"|e1| = {abs(e1):.6g} >= k_q = {k_q:.6g} (by {abs(e1) - k_q:.3g})",
+            f"{what} (by {abs(e1) - k_q:.3g})",
             t=t,
             step=step,
         )

@@ -2,6 +2,10 @@
 
 Every array has one row per control step, including t = 0, and one column per joint in
 model order: q, dq, qd (= x_d), e1, e2, kq, tau, f, fhat. kq is inf when unconstrained.
+Two optional groups (absent from the paper's form, whose columns stay as DESIGN.md section 4
+fixes them): with asymmetric limits, kq is the bound on the side of e1 (|e1| < kq still
+means inside) and ka = x_d - lower, kb = upper - x_d follow kq; with an actuator stage
+(`actuators.saturation: clip`), tau is the applied torque and tau_cmd (the law's) follows fhat.
 """
 
 from __future__ import annotations
@@ -14,6 +18,19 @@ import numpy as np
 from .exceptions import ConstraintBreach, SimulationError
 
 SIGNALS = ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat")
+OPTIONAL = ("ka", "kb", "tau_cmd", "lower", "upper")  # None unless the run has them
+
+
+def _csv_signals(result: SimResult) -> list[str]:
+    """The CSV's signal groups in order: ka, kb after kq and tau_cmd after fhat when present."""
+    out = []
+    for s in SIGNALS:
+        out.append(s)
+        if s == "kq" and result.ka is not None:
+            out += ["ka", "kb"]
+        if s == "fhat" and result.tau_cmd is not None:
+            out.append("tau_cmd")
+    return out
 
 
 @dataclass
@@ -41,6 +58,11 @@ class SimResult:
     center: np.ndarray | None = None  # constraint centre c [rad]: |q - c| < k_c = k_q + X1
     X1: np.ndarray | None = None  # [rad]
     extra: dict[str, Any] = field(default_factory=dict)
+    ka: np.ndarray | None = None  # asymmetric limits: x_d - lower [rad]
+    kb: np.ndarray | None = None  # upper - x_d [rad]
+    lower: np.ndarray | None = None  # the limits themselves [rad] (for figures)
+    upper: np.ndarray | None = None
+    tau_cmd: np.ndarray | None = None  # actuator stage: the law's torque [N m] (tau: the applied one)
 
     @classmethod
     def allocate(cls, name: str, joint_names: tuple[str, ...], t: np.ndarray, dt: float) -> SimResult:
@@ -51,8 +73,9 @@ class SimResult:
     def truncate(self, rows: int) -> None:
         """Keep the first `rows` steps (a run that stopped early keeps what it computed)."""
         self.t = self.t[:rows]
-        for s in SIGNALS:
-            setattr(self, s, getattr(self, s)[:rows])
+        for s in SIGNALS + OPTIONAL:
+            if getattr(self, s) is not None:
+                setattr(self, s, getattr(self, s)[:rows])
 
     # ------------------------------------------------------------------ properties
     @property
@@ -109,6 +132,14 @@ class SimResult:
                 effort = float(self.effort[j])
                 item["effort"] = effort if np.isfinite(effort) else None
                 item["max_abs_tau_over_effort"] = item["max_abs_tau"] / effort if np.isfinite(effort) else None
+            if self.tau_cmd is not None:
+                cmd = self.tau_cmd[:, j]
+                item["max_abs_tau_cmd"] = _max(np.abs(cmd))
+                # steps whose command the clip changed (the applied torque at the limit)
+                item["saturated_fraction"] = float(np.mean(cmd != tau)) if self.steps else 0.0
+            if self.ka is not None:
+                item["min_margin_to_limit"] = _min(np.minimum(self.q[:, j] - self.lower[:, j],
+                                                              self.upper[:, j] - self.q[:, j]))
             joints.append(item)
         breach = self.breach
         return {
@@ -125,7 +156,8 @@ class SimResult:
             "transient_s": transient,
             "breach": None if breach is None else {
                 "t": breach.t, "step": breach.step, "joint": breach.joint,
-                "abs_e1": abs(breach.e1), "k_q": breach.k_q, "by": abs(breach.e1) - breach.k_q},
+                "abs_e1": abs(breach.e1), "k_q": breach.k_q, "by": abs(breach.e1) - breach.k_q,
+                **({} if getattr(breach, "limit", None) is None else {"limit": breach.limit[0]})},
             "failure": None if self.failure is None else str(self.failure),
             "csv_joints": {str(j + 1): name for j, name in enumerate(self.joint_names)},  # q_1 -> joint name
             "joints": joints,
@@ -134,16 +166,22 @@ class SimResult:
     # ------------------------------------------------------------------ table
     def columns(self) -> list[str]:
         """CSV header: t, then q_1..q_n, dq_1..dq_n, ... (1-based joint indices)."""
-        return ["t"] + [f"{s}_{j + 1}" for s in SIGNALS for j in range(self.n)]
+        return ["t"] + [f"{s}_{j + 1}" for s in _csv_signals(self) for j in range(self.n)]
 
     def table(self) -> np.ndarray:
-        """All logged signals as one (steps, 1 + 9 n) array in CSV column order."""
-        return np.column_stack([self.t] + [getattr(self, s) for s in SIGNALS])
+        """All logged signals as one (steps, 1 + 9 n) array (more with the optional groups) in CSV
+        column order."""
+        return np.column_stack([self.t] + [getattr(self, s) for s in _csv_signals(self)])
 
 
 def _max(x: np.ndarray) -> float | None:
     x = x[np.isfinite(x)] if x.size else x
     return float(np.max(x)) if x.size else None
+
+
+def _min(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)] if x.size else x
+    return float(np.min(x)) if x.size else None
 
 
 def _rms(x: np.ndarray) -> float | None:

@@ -99,3 +99,42 @@ class AuxiliaryAntiWindup:
             self._active = True
         elif self._active:
             self.xi = self._decay * self.xi
+
+
+SATURATION_MODES = ("none", "clip", "auxiliary")  # what `compare --saturation` runs
+
+
+class Actuators:
+    """The actuator stage of a scenario (`actuators:`): effort [N m] per joint (inf: no limit),
+    saturation "none" | "clip", compensation "none" | "auxiliary" with its K_xi [1/s]."""
+
+    __slots__ = ("effort", "saturation", "compensation", "K_xi")
+
+    def __init__(self, effort: np.ndarray, saturation: str = "none", compensation: str = "none",
+                 K_xi: np.ndarray | None = None) -> None:
+        self.effort = np.asarray(effort, dtype=float)
+        if saturation not in ("none", "clip") or compensation not in ("none", "auxiliary"):
+            raise ValueError(f"unknown saturation {saturation!r} or compensation {compensation!r}")
+        if compensation != "none" and saturation == "none":
+            raise ValueError("compensation needs saturation: clip")
+        if compensation == "auxiliary" and K_xi is None:
+            raise ValueError("compensation auxiliary needs K_xi")
+        self.saturation, self.compensation = saturation, compensation
+        self.K_xi = None if K_xi is None else np.asarray(K_xi, dtype=float)
+
+    @property
+    def clips(self) -> bool:
+        """True when the plant gets clip(tau_cmd, -effort, effort)."""
+        return self.saturation == "clip"
+
+    @property
+    def mode(self) -> str:
+        """none, clip or auxiliary (clip + compensation): the names of `compare --saturation`."""
+        return "auxiliary" if self.compensation == "auxiliary" else self.saturation
+
+    def make_compensation(self) -> AuxiliaryAntiWindup | None:
+        return AuxiliaryAntiWindup(self.K_xi) if self.compensation == "auxiliary" else None
+
+    def __repr__(self) -> str:
+        return (f"Actuators(effort={self.effort.tolist()}, saturation={self.saturation!r}, "
+                f"compensation={self.compensation!r}, K_xi={None if self.K_xi is None else self.K_xi.tolist()})")

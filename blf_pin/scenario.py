@@ -45,11 +45,14 @@ import yaml
 from .barrier import BARRIERS, Barrier, make_barrier
 from .controller import BLFController
 from .exceptions import BlfWarning, ModelError, ScenarioError
+from .limits import JointLimits
 from .model import RobotModel, load_robot
 from .observer import OBSERVERS, Observer
 from .overrides import apply_overrides
+from .saturation import SATURATION_MODES, Actuators
 from .safe_yaml import read_yaml
 from .scenario_format import (
+    ACTUATORS,
     COMPARE,
     CONSTRAINT,
     CONTROLLER,
@@ -102,6 +105,9 @@ class Scenario:
     compare_barriers: tuple[str, ...]
     resolved: dict[str, Any]
     warnings: tuple[str, ...] = field(default=())
+    limits: JointLimits | None = None  # the asymmetric form lower(t) < q < upper(t) (else `bound`)
+    actuators: Actuators | None = None  # effort limits and saturation (None: the law's torque is applied)
+    compare_saturation: tuple[str, ...] = SATURATION_MODES
     raw: Mapping[str, Any] | None = field(default=None, repr=False, compare=False)
     base_dir: Path = field(default=Path("."), repr=False, compare=False)
     file: str = field(default="<scenario>", repr=False, compare=False)
@@ -286,8 +292,15 @@ def _constraint(b: _Build) -> None:
     """Centre and k_c; with from_urdf, from the URDF limits, joints without limits by hand."""
     c = b.section("constraint")
     get = lambda key, default=NO_DEFAULT: CONSTRAINT.get(b.ctx, "constraint", c, key, default)  # noqa: E731
+    b.limits = None
+    asymmetric = [k for k in ASYMMETRIC_KEYS if k in c]
+    if asymmetric:
+        _joint_limits(b, c, asymmetric)
+        return
     lower = np.array([j.lower for j in b.robot.joints])
     upper = np.array([j.upper for j in b.robot.joints])
+    if "margin" in c and not get("from_urdf"):
+        raise b.ctx.error("constraint.margin", "margin goes with from_urdf: true or limits: urdf")
     if not get("from_urdf"):
         b.center = get("center", default=np.zeros(b.robot.n))
         b.k_c = get("k_c", default=math.inf)
@@ -312,6 +325,50 @@ def _constraint(b: _Build) -> None:
                                                f"about c = {b.center[i]:.6g} (limits [{lower[i]:.6g}, {upper[i]:.6g}])")
 
 
+ASYMMETRIC_KEYS = ("lower", "upper", "limits")
+SYMMETRIC_KEYS = ("k_c", "X1", "center", "from_urdf")
+
+
+def _joint_limits(b: _Build, c: dict[str, Any], asymmetric: list[str]) -> None:
+    """The asymmetric form (DESIGN.md section 6): lower(t) < q < upper(t), given or from the URDF."""
+    get = lambda key, default=NO_DEFAULT: CONSTRAINT.get(b.ctx, "constraint", c, key, default)  # noqa: E731
+    mixed = [k for k in SYMMETRIC_KEYS if k in c]
+    if mixed:
+        raise b.ctx.error(f"constraint.{mixed[0]}", f"the asymmetric form ({', '.join(asymmetric)}) excludes "
+                                                    f"{', '.join(mixed)}: give lower/upper (or limits: urdf), or "
+                                                    "the paper's k_c/X1/center")
+    n = b.robot.n
+    if "limits" in c:
+        given = [k for k in ("lower", "upper") if k in c]
+        if given:
+            raise b.ctx.error(f"constraint.{given[0]}", "limits: urdf sets lower and upper from the URDF: "
+                                                        "give one or the other")
+        get("limits")
+        margin = get("margin")
+        lo = np.array([j.lower for j in b.robot.joints]) + margin
+        up = np.array([j.upper for j in b.robot.joints]) - margin
+        empty = np.flatnonzero(~(lo < up))
+        if empty.size:
+            i = int(empty[0])
+            joint = b.robot.joints[i]
+            raise b.ctx.error("constraint.margin", f"margin {margin[i]:.6g} leaves no range for joint {b.names[i]} "
+                                                   f"(URDF limits [{joint.lower:.6g}, {joint.upper:.6g}])")
+        try:
+            limits = JointLimits.from_urdf(b.robot.joints, margin)
+        except ValueError as error:
+            raise b.ctx.error("constraint.margin", str(error)) from None
+    else:
+        if "margin" in c:
+            raise b.ctx.error("constraint.margin", "margin goes with limits: urdf (or from_urdf: true)")
+        limits = JointLimits(get("lower", default=-math.inf), get("upper", default=math.inf))
+    lo, up = limits.lower.offset, limits.upper.offset  # type: ignore[attr-defined]
+    both = np.isfinite(lo) & np.isfinite(up)
+    with np.errstate(invalid="ignore"):
+        b.center = np.where(both, 0.5 * (lo + up), np.where(np.isfinite(lo), lo, np.where(np.isfinite(up), up, 0.0)))
+    b.k_c = Sinusoid.constant(math.inf, n)
+    b.limits = limits
+
+
 def _reference(b: _Build) -> None:
     b.ref = b.get("reference", default=b.center)  # the offset defaults to the centre
     b.x_d = b.ref.sample(b.t).value
@@ -322,6 +379,11 @@ def _reference(b: _Build) -> None:
 def _bound(b: _Build) -> None:
     """X1 (Assumption 4), k_q = k_c - X1 > 0 on the grid, the reference inside the URDF limits."""
     t, x_d, center, names = b.t, b.x_d, b.center, b.names
+    if b.limits is not None:
+        _check_reference_urdf(b)
+        b.fields.update(bound=Bound(b.k_c, np.zeros(b.robot.n), center), limits=b.limits)
+        b.resolved["constraint"] = {"lower": _sinusoid_dict(b.limits.lower), "upper": _sinusoid_dict(b.limits.upper)}
+        return
     # default X1: the tightest bound that holds for all t, |offset - center| + |amplitude|
     X1 = CONSTRAINT.get(b.ctx, "constraint", b.section("constraint"), "X1",
                         default=np.abs(b.ref.offset - center) + np.abs(b.ref.amplitude))
@@ -339,13 +401,17 @@ def _bound(b: _Build) -> None:
         k, i = int(rows[0]), int(cols[0])
         raise b.ctx.error("constraint.k_c", f"k_q = k_c - X1 = {b.kq[k, i]:.6g} <= 0 for joint {names[i]} at "
                                             f"t = {t[k]:.6g} s (k_c = {b.kq[k, i] + X1[i]:.6g}, X1 = {X1[i]:.6g})")
-    for i, joint in enumerate(b.robot.joints):
-        lo, hi = x_d[:, i].min(), x_d[:, i].max()
-        if lo < joint.lower or hi > joint.upper:
-            raise b.ctx.error("reference", f"x_d of joint {names[i]} spans [{lo:.6g}, {hi:.6g}], outside its "
-                                           f"URDF limits [{joint.lower:.6g}, {joint.upper:.6g}]")
+    _check_reference_urdf(b)
     b.fields["bound"] = bound
     b.resolved["constraint"] = {"k_c": _sinusoid_dict(b.k_c), "X1": X1.tolist(), "center": center.tolist()}
+
+
+def _check_reference_urdf(b: _Build) -> None:
+    for i, joint in enumerate(b.robot.joints):
+        lo, hi = b.x_d[:, i].min(), b.x_d[:, i].max()
+        if lo < joint.lower or hi > joint.upper:
+            raise b.ctx.error("reference", f"x_d of joint {b.names[i]} spans [{lo:.6g}, {hi:.6g}], outside its "
+                                           f"URDF limits [{joint.lower:.6g}, {joint.upper:.6g}]")
 
 
 def _initial(b: _Build) -> None:
@@ -353,7 +419,12 @@ def _initial(b: _Build) -> None:
     q0 = INITIAL.get(b.ctx, "initial", i, "q", default=b.x_d[0])
     dq0 = INITIAL.get(b.ctx, "initial", i, "dq")
     e0 = np.abs(q0 - b.x_d[0])
-    if np.any(e0 >= b.kq[0]):
+    if b.limits is not None:  # lower < q(0) < upper and lower < x_d < upper on the whole grid
+        violation = b.limits.check(b.t, b.ref.sample(b.t), q0)
+        if violation is not None:
+            key = "initial.q" if violation.what == "initial position" else "reference"
+            raise b.ctx.error(key, violation.describe(b.names))
+    elif np.any(e0 >= b.kq[0]):
         j = int(np.argmax(e0 - b.kq[0]))
         raise b.ctx.error("initial.q", f"|e1(0)| = |q0 - x_d(0)| = {e0[j]:.6g} >= k_q(0) = {b.kq[0, j]:.6g} for joint "
                                        f"{b.names[j]} (q0 = {q0[j]:.6g}, x_d(0) = {b.x_d[0, j]:.6g}); "
@@ -413,16 +484,56 @@ def _disturbance(b: _Build) -> None:
     b.resolved["disturbance"] = {k: _sinusoid_dict(v) for k, v in parts.items()}
 
 
+def _actuators(b: _Build) -> None:
+    """Effort limits [N m] and what the plant receives (docs/saturation.md)."""
+    if b.top.get("actuators") is None:
+        b.fields["actuators"] = None
+        return
+    a = b.section("actuators")
+    get = lambda key: ACTUATORS.get(b.ctx, "actuators", a, key)  # noqa: E731
+    effort, saturation, compensation = get("effort"), get("saturation"), get("compensation")
+    if isinstance(effort, str):  # urdf
+        effort = np.array([j.effort for j in b.robot.joints], dtype=float)
+        none = [b.names[i] for i in np.flatnonzero(~np.isfinite(effort))]
+        if none and saturation != "none":
+            b.warn(f"actuators.effort: urdf: joints {show(none)} have no effort limit in the URDF; "
+                   "their torque is not clipped")
+    if compensation != "none" and saturation == "none":
+        raise b.ctx.error("actuators.compensation", f"{compensation} compensates a clipped torque: it needs "
+                                                    "saturation: clip")
+    K_xi = get("K_xi") if compensation == "auxiliary" else None
+    if K_xi is not None:
+        # the correction (K2 - M0 K_xi) xi lowers the command while M0 K_xi < K2 (docs/saturation.md)
+        M = b.robot.mass_matrix(b.fields["q0"])
+        over = np.flatnonzero(np.diag(M) * K_xi >= b.fields["K2"])
+        if over.size:
+            i = int(over[0])
+            b.warn(f"actuators.K_xi = {K_xi[i]:g} for joint {b.names[i]}: M0_jj(q0) K_xi = {M[i, i] * K_xi[i]:.3g} "
+                   f">= K2 = {b.fields['K2'][i]:.3g}; the compensation then raises the command (choose "
+                   "M0 K_xi < K2)")
+    b.fields["actuators"] = Actuators(effort, saturation, compensation, K_xi)
+    resolved: dict[str, Any] = {"effort": effort.tolist(), "saturation": saturation, "compensation": compensation}
+    if K_xi is not None:
+        resolved["K_xi"] = K_xi.tolist()
+    b.resolved["actuators"] = resolved
+
+
 def _compare(b: _Build) -> None:
     c = b.section("compare")
     barriers = COMPARE.get(b.ctx, "compare", c, "barriers", default=list(BARRIERS))
+    saturation = COMPARE.get(b.ctx, "compare", c, "saturation", default=list(SATURATION_MODES))
+    if len(set(saturation)) != len(saturation):
+        raise b.ctx.error("compare.saturation", f"expected distinct names, got {show(saturation)}")
     b.fields["compare_barriers"] = tuple(barriers)
+    b.fields["compare_saturation"] = tuple(saturation)
     b.resolved["compare"] = {"barriers": list(barriers)}
+    if "saturation" in c:
+        b.resolved["compare"]["saturation"] = list(saturation)
 
 
 BUILDERS: tuple[Callable[[_Build], None], ...] = (
     _header, _robot, _time, _constraint, _reference, _bound, _initial, _controller, _observer, _sampled_data,
-    _disturbance, _compare,
+    _disturbance, _actuators, _compare,
 )
 
 

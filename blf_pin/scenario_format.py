@@ -54,9 +54,30 @@ CONSTRAINT = Section([
         default=Derived("0; with from_urdf, (lower + upper)/2 (0 for joints without limits)")),
     Key("from_urdf", Bool(), "k_c from the URDF limits: the distance from c to the nearer limit, less margin",
         default=False),
-    Key("margin", PerJoint(NONNEGATIVE), "taken off the URDF range (with from_urdf)", "rad", default=0.0,
-        only_with=("from_urdf", True)),
-], "|q - center| < k_c(t); the barrier keeps |e1| < k_q = k_c - X1")
+    Key("margin", PerJoint(NONNEGATIVE), "taken off the URDF range (with from_urdf or limits: urdf)", "rad",
+        default=0.0),
+    Key("lower", Signal(Number(finite=False), "rad"),
+        "asymmetric form: lower limit, q > lower(t) (`-.inf`: none); excludes k_c, X1, center, from_urdf", "rad",
+        default=Derived("`-.inf` when only upper is given")),
+    Key("upper", Signal(Number(finite=False), "rad"),
+        "asymmetric form: upper limit, q < upper(t) (`.inf`: none)", "rad",
+        default=Derived("`.inf` when only lower is given")),
+    Key("limits", Choice(["urdf"], "limits source"),
+        "asymmetric form: lower/upper = the URDF limits +/- margin (instead of lower/upper)"),
+], "|q - center| < k_c(t) (the barrier keeps |e1| < k_q = k_c - X1); or the asymmetric form lower(t) < q < "
+   "upper(t) (lower/upper or limits: urdf; k_a = x_d - lower, k_b = upper - x_d)")
+
+ACTUATORS = Section([
+    Key("effort", Either(Choice(["urdf"], "effort source"), PerJoint(POSITIVE),
+                         what="urdf or a per-joint number > 0"),
+        "torque limit |tau| <= effort (urdf: the URDF's effort)", "N m", default="urdf"),
+    Key("saturation", Choice(["none", "clip"], "saturation"),
+        "none: the plant gets the law's torque; clip: clip(tau_cmd, -effort, effort)", default="none"),
+    Key("compensation", Choice(["none", "auxiliary"], "compensation"),
+        "auxiliary: the anti-windup system of docs/saturation.md (with saturation: clip)", default="none"),
+    Key("K_xi", PerJoint(POSITIVE), "decay rate of the anti-windup state xi (with compensation: auxiliary)",
+        "1/s", default=20.0, only_with=("compensation", "auxiliary")),
+], "actuator limits: what the plant receives of the law's torque (docs/saturation.md)")
 
 INITIAL = Section([
     Key("q", PerJoint(), "initial position", "rad", default=Derived("x_d(0)")),
@@ -88,6 +109,10 @@ DISTURBANCE = Section([
 COMPARE = Section([
     Key("barriers", ListOf(Choice(lambda: BARRIERS, "barrier"), "a non-empty list of barrier names", min_length=1),
         "barriers `blf-pin compare` runs", default=Derived("every barrier")),
+    Key("saturation", ListOf(Choice(["none", "clip", "auxiliary"], "saturation handling"),
+                             "a non-empty list of none, clip, auxiliary", min_length=1),
+        "saturation handling `blf-pin compare --saturation` runs: none (no limit), clip, auxiliary "
+        "(clip + compensation)", default=Derived("none, clip, auxiliary")),
 ], "for `blf-pin compare`")
 
 SCENARIO = Section([
@@ -107,6 +132,7 @@ SCENARIO = Section([
     Key("controller", CONTROLLER, "gains and barrier", required=True),
     Key("observer", OBSERVER, "disturbance observer", nullable=True, default=Derived("none")),
     Key("disturbance", DISTURBANCE, "disturbance", nullable=True, default=Derived("none")),
+    Key("actuators", ACTUATORS, "actuator limits and saturation", nullable=True, default=Derived("no limit")),
     Key("compare", COMPARE, "options of `blf-pin compare`", nullable=True, default={}),
 ], "A blf-pin scenario: robot, reference, constraint, gains, observer and disturbance of one run")
 

@@ -64,6 +64,11 @@ def simulate(
     res.center = np.array(controller.bound.center, dtype=float)
     res.X1 = np.array(controller.bound.X1, dtype=float)
     res.effort = np.array([j.effort for j in controller.model.joints], dtype=float)
+    actuators = controller.actuators  # clipping stage: log tau_cmd too (tau is the applied torque)
+    if actuators is not None:
+        res.effort = actuators.effort.copy()
+        res.tau_cmd = np.full_like(res.tau, np.nan)
+    log_cmd, tau_cmd = res.tau_cmd, controller.last.tau_cmd
     log_q, log_dq, log_qd, log_kq = res.q, res.dq, res.qd, res.kq
     log_e2, log_tau, log_f, log_fhat = res.e2, res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains
@@ -89,6 +94,8 @@ def simulate(
                 log_e2[k] = e2
                 log_tau[k] = tau
                 log_fhat[k] = f_hat
+                if log_cmd is not None:
+                    log_cmd[k] = tau_cmd
                 log_f[k] = last_f(plant_step(t, tau), tau)
                 last = k
                 for cb_ in callbacks:
@@ -99,7 +106,8 @@ def simulate(
                     if np.isfinite(ratio).all():
                         jb = int(np.argmax(ratio))
                         breach = ConstraintBreach(t=t, step=k, joint=res.joint_names[jb],
-                                                  e1=float(e1[jb]), k_q=float(kq[jb]))
+                                                  e1=float(e1[jb]), k_q=float(kq[jb]),
+                                                  limit=_crossed(controller, jb))
                         if enforce:
                             raise breach
                         if res.first_breach is None:
@@ -117,6 +125,8 @@ def simulate(
         res.wall_time_s = time.perf_counter() - wall0
         res.truncate(last + 1)
         np.subtract(res.q, res.qd, out=res.e1)  # e1 = q - x_d, the same operation as in the controller
+        if controller.limits is not None:
+            _log_limits(res, controller)
         for cb_ in callbacks:
             close = getattr(cb_, "close", None)
             if close is not None:
@@ -135,6 +145,24 @@ def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np
         return np.dot(terms.M, ddq) + terms.nle - tau
 
     return lumped
+
+
+def _crossed(controller: Controller, j: int) -> tuple[str, float, float] | None:
+    """For asymmetric limits: which limit joint j crossed, its q and the limit [rad]."""
+    if controller.limits is None:
+        return None
+    v = controller.last
+    upper = v.e1[j] > 0.0
+    q = float(v.xd[j] + v.e1[j])
+    return ("upper", q, float(v.xd[j] + v.kq[j])) if upper else ("lower", q, float(v.xd[j] - v.kq[j]))
+
+
+def _log_limits(res: SimResult, controller: Controller) -> None:
+    """ka, kb (both sides of the bound) and the limits on the logged grid (computed once, after the run)."""
+    limits = controller.limits
+    sides = limits.sample_k(res.t, controller.reference.sample(res.t))  # type: ignore[union-attr]
+    lower, upper = limits.sample_limits(res.t)  # type: ignore[union-attr]
+    res.ka, res.kb, res.lower, res.upper = sides.ka, sides.kb, lower.value, upper.value
 
 
 def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:
