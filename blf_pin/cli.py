@@ -3,7 +3,8 @@
     blf-pin run SCENARIO [--out DIR] [--no-plots]
                 [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
-    blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
+    blf-pin compare SCENARIO [--barriers B1,B2,...] [--saturation [none,clip,auxiliary]] [--out DIR] [--no-plots]
+                    [--jobs N]
     blf-pin sweep SWEEP [--out DIR] [--jobs N] [--dask ADDRESS|local[:N]] [--resume] [--save-runs] [--no-plots]
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
@@ -77,6 +78,9 @@ def _add_compare(sub) -> None:
     c.add_argument("scenario", type=Path, help="scenario YAML file")
     c.add_argument("--barriers", default=None, help="comma-separated barrier names (default: the scenario's "
                                                     "compare.barriers, else all)")
+    c.add_argument("--saturation", nargs="?", const="", default=None, metavar="M1,M2,...",
+                   help="compare saturation handling instead: none, clip, auxiliary (clip + anti-windup), with "
+                        "the scenario's actuators.effort (default list: the scenario's compare.saturation)")
     c.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>_compare)")
     c.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     c.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: one per barrier, "
@@ -120,6 +124,10 @@ def metrics_table(metrics: dict) -> str:
             ("rms e2 [rad/s]", "rms_e2"), ("max|tau| [N m]", "max_abs_tau")]
     if any(j.get("max_abs_tau_over_effort") is not None for j in metrics["joints"]):
         cols.append(("max|tau|/effort", "max_abs_tau_over_effort"))
+    for head, key in (("max|tau_cmd| [N m]", "max_abs_tau_cmd"), ("saturated", "saturated_fraction"),
+                      ("margin to limit [rad]", "min_margin_to_limit")):  # actuator stage, asymmetric limits
+        if any(key in j for j in metrics["joints"]):
+            cols.append((head, key))
     rows = [[h for h, _ in cols]] + [[_fmt(j.get(k)) for _, k in cols] for j in metrics["joints"]]
     widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
     return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
@@ -150,8 +158,17 @@ def _load(path: Path):
     return scenario
 
 
+def _feasibility(s) -> None:
+    """Warn (stderr) where the reference needs more torque than the effort limits (blf_pin.feasibility)."""
+    from .feasibility import check_scenario, describe_check
+
+    for line in describe_check(s, check_scenario(s)):
+        print(f"warning: {s.file}: {line}", file=sys.stderr)
+
+
 def _cmd_check(args) -> int:
     s = _load(args.scenario)
+    _feasibility(s)
     print(f"{args.scenario}: ok: {s.name}, {s.n} joints ({', '.join(s.joint_names)}), "
           f"{round(s.duration / s.dt)} steps of {s.dt:g} s, barrier {s.barrier}, "
           f"observer {'kf = ' + str(s.kf.tolist()) if s.kf is not None else 'off'}")
@@ -164,6 +181,7 @@ def _cmd_run(args) -> int:
     from .simulate import run
 
     s = _load(args.scenario)
+    _feasibility(s)
     out = args.out if args.out is not None else Path("runs") / s.name
     for flag, given in (("--realtime", args.realtime is not None), ("--zmq-url", args.zmq_url is not None),
                         ("--keep-open", args.keep_open)):
@@ -217,15 +235,19 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from .compare import notes, parse_barriers, run_comparison, text_table, write_comparison
+    from .compare import notes, parse_barriers, parse_saturation, run_comparison, text_table, write_comparison
 
     barriers = parse_barriers(args.barriers) if args.barriers is not None else None
+    saturation = None
+    if args.saturation is not None:
+        saturation = parse_saturation(args.saturation) if args.saturation else ()
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
     _make_folder("--out", out)
-    c = run_comparison(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs)
+    c = run_comparison(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs, saturation=saturation)
     written = write_comparison(c, out, plots=not args.no_plots)
-    print(f"{s.name}: {len(c.barriers)} barriers, same k1, K2, observer and disturbance")
+    what = "runs (barrier x saturation handling)" if c.saturation else "barriers"
+    print(f"{s.name}: {len(c.barriers)} {what}, same k1, K2, observer and disturbance")
     print(text_table(c))
     for line in notes(c)[3:]:
         print(line)

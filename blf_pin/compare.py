@@ -25,6 +25,13 @@ is 0 whenever 0.05 k_q(0) exceeds every error, e.g. with k_q = 1e8 in case 3, wh
 (settling to 5% of the initial error) is the meaningful one. Both are None ("never") when
 the last logged sample is outside, or the run stopped early. The row `all` aggregates the
 joints: max of maxima, times and margins; rms over all joints; sum of the effort integrals.
+
+The same code path compares saturation handling (`saturation=`, `--saturation`): each run
+is one (barrier, mode) variant, mode none (the law's torque applied, no limit), clip, or
+auxiliary (clip + the anti-windup compensation of docs/saturation.md), with the scenario's
+`actuators.effort`; the table then adds the largest commanded torque and the fraction of
+steps saturated (max over joints). A run's label (its folder) is the barrier, the mode,
+or barrier-mode when both vary.
 """
 
 from __future__ import annotations
@@ -44,6 +51,7 @@ import numpy as np
 from .barrier import BARRIERS
 from .exceptions import ConstraintBreach, ScenarioError
 from .result import SimResult
+from .saturation import SATURATION_MODES
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -93,13 +101,19 @@ class Row:
     breach_by: float | None  # |e1| - k_q at the first breach [rad]
     stopped_at: float | None  # [s], the last logged time when the run stopped early
     failure: str | None  # why a run failed other than by a breach (non-finite values)
+    saturation: str | None = None  # the saturation handling compared (none, clip, auxiliary), if any
+    max_abs_tau_cmd: float | None = None  # [N m], the law's command (with an actuator stage)
+    saturated_fraction: float | None = None  # steps whose command was clipped
+    max_abs_e1: float | None = None  # [rad]
+    rms_e1: float | None = None  # [rad], over the whole run
 
 
 def _rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(x * x))) if x.size else None
 
 
-def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) -> tuple[Row, ...]:
+def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT,
+              saturation: str | None = None) -> tuple[Row, ...]:
     """The comparison rows of one run: one per joint, then `all`."""
     b = result.breach
     failure = None if result.failure is None or isinstance(result.failure, ConstraintBreach) else str(result.failure)
@@ -111,6 +125,7 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
         breach_t=None if b is None else b.t, breach_joint=None if b is None else b.joint,
         breach_by=None if b is None else abs(b.e1) - b.k_q,
         stopped_at=None if result.completed or not result.steps else float(result.t[-1]), failure=failure,
+        saturation=saturation,
     )
     t, after = result.t, result.t >= transient
     with np.errstate(invalid="ignore"):
@@ -136,6 +151,11 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
             t_within_5pct_kq0=settling_time(t, e1, SETTLE_FRACTION * kq0) if done and math.isfinite(kq0) else None,
             t_within_5pct_e1_0=settling_time(t, e1, SETTLE_FRACTION * e0) if done and e0 > 0 else None,
             min_margin=_finite_min(margin[:, j]),
+            max_abs_tau_cmd=None if result.tau_cmd is None else _finite_max(np.abs(result.tau_cmd[:, j])),
+            saturated_fraction=None if result.tau_cmd is None or not result.steps
+            else float(np.mean(result.tau_cmd[:, j] != tau)),
+            max_abs_e1=_finite_max(abs_e1[:, j]),
+            rms_e1=_rms(e1[np.isfinite(e1)]),
         ))
     n = len(rows)
 
@@ -161,6 +181,10 @@ def summarize(result: SimResult, barrier: str, *, transient: float = TRANSIENT) 
         t_within_5pct_kq0=agg("t_within_5pct_kq0", "max"),
         t_within_5pct_e1_0=agg("t_within_5pct_e1_0", "max"),
         min_margin=agg("min_margin", "min"),
+        max_abs_tau_cmd=agg("max_abs_tau_cmd", "max"),
+        saturated_fraction=agg("saturated_fraction", "max"),
+        max_abs_e1=agg("max_abs_e1", "max"),
+        rms_e1=agg("rms_e1", "rms"),
     ))
     return tuple(rows)
 
@@ -185,22 +209,64 @@ class _Task:
     out: str | None
     plots: bool
     transient: float
+    saturation: str | None = None  # none, clip, auxiliary: the actuator stage of this run (None: the scenario's)
 
 
 def _run_task(task: _Task) -> SimResult:
     """Worker: load the scenario, run it under one barrier, write its own files."""
+    import warnings
+
+    from .exceptions import BlfWarning
     from .scenario import load_scenario
 
-    return _run_loaded(load_scenario(task.path), task)
+    with warnings.catch_warnings():  # shown once, when the parent loaded the scenario
+        warnings.simplefilter("ignore", BlfWarning)
+        scenario = load_scenario(task.path)
+    return _run_loaded(scenario, task)
 
 
 def _run_loaded(scenario: Scenario, task: _Task) -> SimResult:
     from .simulate import run
 
+    if task.saturation is not None:
+        scenario = with_saturation(scenario, task.saturation)
     result = run(scenario, barrier=task.barrier, stop_on_breach=True)
     if task.out is not None:
         write_barrier_run(scenario, result, task.barrier, Path(task.out), plots=task.plots, transient=task.transient)
     return result
+
+
+def with_saturation(scenario: Scenario, mode: str) -> Scenario:
+    """The scenario with its actuator stage set to `mode` (none, clip, auxiliary), the rest of its
+    `actuators` section (effort, K_xi) kept."""
+    import warnings
+
+    from .exceptions import BlfWarning
+
+    if mode not in SATURATION_MODES:
+        raise ScenarioError(f"unknown saturation handling {mode!r}; known: {', '.join(SATURATION_MODES)}",
+                            key="--saturation")
+    raw = scenario.raw or {}
+    section = dict(raw.get("actuators") or {})
+    section["saturation"] = "none" if mode == "none" else "clip"
+    section["compensation"] = "auxiliary" if mode == "auxiliary" else "none"
+    if mode != "auxiliary":
+        section.pop("K_xi", None)
+    with warnings.catch_warnings():  # the scenario's own warnings were shown when it was loaded
+        warnings.simplefilter("ignore", BlfWarning)
+        return scenario.replace({"actuators": section})
+
+
+def parse_saturation(text: str) -> tuple[str, ...]:
+    """Modes of the --saturation option: comma-separated, known, each once."""
+    names = tuple(part.strip() for part in text.split(","))
+    for name in names:
+        if name not in SATURATION_MODES:
+            raise ScenarioError(f"unknown saturation handling {name!r}; known: {', '.join(SATURATION_MODES)}",
+                                key="--saturation")
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"expected distinct names, got {list(names)}", key="--saturation")
+    return names
 
 
 def write_barrier_run(scenario: Scenario, result: SimResult, barrier: str, out: Path, *, plots: bool,
@@ -213,6 +279,8 @@ def write_barrier_run(scenario: Scenario, result: SimResult, barrier: str, out: 
     resolved["controller"] = dict(resolved["controller"], barrier=barrier)
     metrics = result.metrics(transient=transient)
     metrics["barrier"] = barrier
+    if scenario.actuators is not None:
+        metrics["saturation"] = scenario.actuators.mode
     if scenario.path is not None:
         metrics["scenario_file"] = str(scenario.path)
     return write_run(result, metrics, dump_resolved(replace(scenario, barrier=barrier, resolved=resolved)), out,
@@ -224,17 +292,24 @@ class Comparison:
     """The runs of one scenario under several barriers, in the order given."""
 
     scenario: str
-    barriers: tuple[str, ...]
+    barriers: tuple[str, ...]  # the runs' labels: barrier names (or modes, barrier-mode: `variants`)
     results: tuple[SimResult, ...]
     transient: float = TRANSIENT
+    variants: tuple[tuple[str, str | None], ...] | None = None  # per run (barrier, saturation mode)
 
     def result(self, barrier: str) -> SimResult:
         return self.results[self.barriers.index(barrier)]
 
+    @property
+    def saturation(self) -> bool:
+        """True when the runs compare saturation handling."""
+        return self.variants is not None and any(m is not None for _, m in self.variants)
+
     def rows(self) -> list[Row]:
-        """Every row: per barrier, its joints then `all`."""
-        pairs = zip(self.barriers, self.results, strict=True)
-        return [row for b, r in pairs for row in summarize(r, b, transient=self.transient)]
+        """Every row: per run, its joints then `all`."""
+        variants = self.variants or tuple((b, None) for b in self.barriers)
+        pairs = zip(variants, self.results, strict=True)
+        return [row for (b, m), r in pairs for row in summarize(r, b, transient=self.transient, saturation=m)]
 
     def summary(self) -> list[Row]:
         """The `all` row of each barrier."""
@@ -248,31 +323,42 @@ class Comparison:
 
 
 def run_comparison(scenario: Scenario, barriers: Sequence[str] | None = None, *, out: Path | None = None,
-                   plots: bool = True, workers: int | None = None, transient: float = TRANSIENT) -> Comparison:
-    """Run `scenario` under each barrier (default: its `compare.barriers`).
+                   plots: bool = True, workers: int | None = None, transient: float = TRANSIENT,
+                   saturation: Sequence[str] | None = None) -> Comparison:
+    """Run `scenario` under each barrier (default: its `compare.barriers`), and with `saturation`
+    (modes none, clip, auxiliary) under each mode too (then the barriers default to the
+    scenario's own barrier).
 
-    With a scenario loaded from a file and more than one worker, each barrier runs in its own
-    process (workers default to min(len(barriers), os.cpu_count())); otherwise in this one.
-    With `out`, each run writes its own files to out/<barrier>/ (see write_barrier_run).
+    With a scenario loaded from a file and more than one worker, each run is done in its own
+    process (workers default to min(runs, os.cpu_count())); otherwise in this one. With `out`,
+    each run writes its own files to out/<label>/ (see write_barrier_run).
     """
+    if barriers is None and saturation is not None:
+        barriers = (scenario.barrier,)
     names = tuple(barriers) if barriers is not None else tuple(scenario.compare_barriers)
     for name in names:
         if name not in BARRIERS:
             raise ScenarioError(f"unknown barrier {name!r}; known: {', '.join(BARRIERS)}", key="barriers")
     if len(set(names)) != len(names) or not names:
         raise ScenarioError(f"expected distinct barrier names, got {list(names)}", key="barriers")
+    modes: tuple[str | None, ...] = (None,)
+    if saturation is not None:
+        modes = parse_saturation(",".join(saturation)) if saturation else tuple(scenario.compare_saturation)
+    variants = tuple((b, m) for b in names for m in modes)
+    labels = tuple(b if m is None else m if len(names) == 1 else f"{b}-{m}" for b, m in variants)
     if workers is None:
-        workers = min(len(names), os.cpu_count() or 1)
+        workers = min(len(variants), os.cpu_count() or 1)
     tasks = [_Task(str(scenario.path) if scenario.path is not None else "", b,
-                   None if out is None else str(Path(out) / b), plots, transient) for b in names]
-    if workers > 1 and scenario.path is not None and len(names) > 1:
+                   None if out is None else str(Path(out) / label), plots, transient, m)
+             for (b, m), label in zip(variants, labels, strict=True)]
+    if workers > 1 and scenario.path is not None and len(tasks) > 1:
         if out is not None and plots:
             from . import plots as _  # noqa: F401 (imported once here, inherited by forked workers)
-        with ProcessPoolExecutor(max_workers=min(workers, len(names))) as pool:
+        with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
             results = tuple(pool.map(_run_task, tasks))
     else:
         results = tuple(_run_loaded(scenario, task) for task in tasks)
-    return Comparison(scenario.name, names, results, transient)
+    return Comparison(scenario.name, labels, results, transient, variants if saturation is not None else None)
 
 
 # ====================================================================== tables
@@ -304,12 +390,28 @@ def _cell(row: Row, attr: str | None, fmt: str) -> str:
     return format(value, fmt)
 
 
+_SATURATION_COLUMNS = (  # after the barrier, when the runs compare saturation handling
+    ("saturation", "saturation", "s"),
+    ("max |e1| [rad]", "max_abs_e1", ".3g"),
+    ("rms e1 [rad]", "rms_e1", ".3g"),
+    ("max |tau_cmd| [N m]", "max_abs_tau_cmd", ".4g"),
+    ("saturated", "saturated_fraction", ".2%"),
+)
+
+
+def _columns(c: Comparison) -> tuple[tuple[str, str | None, str], ...]:
+    if not c.saturation:
+        return _COLUMNS
+    sat = _SATURATION_COLUMNS
+    return _COLUMNS[:1] + sat[:1] + _COLUMNS[1:4] + sat[1:3] + _COLUMNS[4:7] + sat[3:] + _COLUMNS[7:]
+
+
 def _headers(c: Comparison) -> list[str]:
-    return [h.replace("{T}", f"{c.transient:g}s") for h, _, _ in _COLUMNS]
+    return [h.replace("{T}", f"{c.transient:g}s") for h, _, _ in _columns(c)]
 
 
 def _grid(c: Comparison, rows: list[Row]) -> list[list[str]]:
-    return [[_cell(r, attr, fmt) for _, attr, fmt in _COLUMNS] for r in rows]
+    return [[_cell(r, attr, fmt) for _, attr, fmt in _columns(c)] for r in rows]
 
 
 def notes(c: Comparison) -> list[str]:
@@ -321,6 +423,11 @@ def notes(c: Comparison) -> list[str]:
         "k_q is huge, e.g. 1e8); t in 5% |e1(0)|: the same against 5% of the initial error; 'never': not by the end.",
         "min margin = min over t of k_q - |e1| (negative: the bound was exceeded by that much).",
     ]
+    if c.saturation:
+        out.append("saturation: none = the law's torque applied as asked (no limit), clip = clip(tau_cmd, -effort, "
+                   "effort), auxiliary = clip + the anti-windup compensation (docs/saturation.md); max |tau| is the "
+                   "applied torque, max |tau_cmd| the law's, saturated = the fraction of steps clipped (max over "
+                   "joints).")
     for b, r in zip(c.barriers, c.results, strict=True):
         if isinstance(r.failure, ConstraintBreach):
             out.append(f"{b}: stopped at the breach (its barrier is undefined beyond |e1| = k_q): {r.failure}")
@@ -336,7 +443,9 @@ def text_table(c: Comparison) -> str:
     grid = [_headers(c)] + _grid(c, c.summary())
     widths = [max(len(r[i]) for r in grid) for i in range(len(grid[0]))]
     def line(r: list[str]) -> str:  # text columns to the left, numbers to the right
-        return "  ".join(x.ljust(w) if i < 3 else x.rjust(w) for i, (x, w) in enumerate(zip(r, widths, strict=True)))
+        return "  ".join(x.ljust(w) if i < text else x.rjust(w) for i, (x, w) in enumerate(zip(r, widths, strict=True)))
+
+    text = 4 if c.saturation else 3
 
     return "\n".join(line(r) for r in grid)
 
@@ -351,7 +460,8 @@ def markdown(c: Comparison) -> str:
     """comparison.md: the summary table, the per-joint table and the notes."""
     per_joint = [r for r in c.rows() if r.joint != "all"]
     headers = _headers(c)
-    lines = [f"# Comparison of barriers: {c.scenario}", ""] + _md(headers, _grid(c, c.summary()))
+    what = "saturation handling" if c.saturation else "barriers"
+    lines = [f"# Comparison of {what}: {c.scenario}", ""] + _md(headers, _grid(c, c.summary()))
     grid = [[g[0], r.joint] + g[1:] for r, g in zip(per_joint, _grid(c, per_joint), strict=True)]
     lines += ["", "## Per joint", ""] + _md([headers[0], "joint"] + headers[1:], grid)
     lines += ["", "## Notes", ""] + [f"- {n}" for n in notes(c)]

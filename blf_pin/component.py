@@ -125,19 +125,20 @@ class Controller:
         self._terms_at = model.dynamics_terms
         self._need_C = bool(getattr(observer, "needs_coriolis", False))
         self.limits = limits
-        self.actuators = actuators if actuators is not None and actuators.clips else None
+        self.actuators = actuators  # the effort limits; the stage runs only when it clips
         self._table = SignalTable(self._sample if limits is None else self._sample_sides, self.dt)
         self._out = LawBuffers.full(self._shape)
         self._xd, self._kq, self._dkq, self._fhat = (np.full(n, np.nan) for _ in range(4))
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
         self._tau_cmd, self._xi = np.full(n, np.nan), np.zeros(n)
-        self._effort = self.actuators.effort if self.actuators is not None else None
-        self._aw = self.actuators.make_compensation() if self.actuators is not None else None
+        clips = actuators is not None and actuators.clips
+        self._effort = actuators.effort if clips else None  # type: ignore[union-attr]
+        self._aw = actuators.make_compensation() if clips else None  # type: ignore[union-attr]
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
                                 "f_hat": self._fhat, "tau": o.tau,
-                                "tau_cmd": self._tau_cmd if self.actuators is not None else o.tau,
+                                "tau_cmd": self._tau_cmd if clips else o.tau,
                                 "xi": self._xi}, self)
         self._ready = False
 

@@ -105,3 +105,39 @@ def reference_torque(
         effort = np.array([j.effort for j in model.joints], dtype=float)
     effort = np.broadcast_to(np.asarray(effort, dtype=float), (n,)).copy()
     return TorqueNeed(np.asarray(t, dtype=float), inv, dist, np.abs(inv) + dist, inv - f, effort)
+
+
+# Points of the time grid the check before a run evaluates (inverse dynamics, M0 and C0 at
+# each): the reference is smooth, so a subsampled grid finds its peaks to well within 1 %.
+CHECK_POINTS = 2001
+
+
+def check_scenario(scenario, points: int = CHECK_POINTS) -> tuple[Excess | None, Excess | None]:
+    """The reference's torque need against the scenario's effort limits (`actuators.effort`,
+    else the URDF's) on `points` times of its run: (excess of the bound `need`, excess of
+    the exact tracking torque |ID - f|), each None when it fits. `blf-pin check` and `run`
+    report them (the second means no controller can make q follow x_d there)."""
+    actuators = getattr(scenario, "actuators", None)
+    effort = actuators.effort if actuators is not None else np.array([j.effort for j in scenario.robot.joints])
+    effort = np.asarray(effort, dtype=float)
+    if not np.isfinite(effort).any():
+        return None, None
+    steps = int(round(scenario.duration / scenario.dt))
+    t = np.linspace(0.0, steps * scenario.dt, min(points, steps + 1))
+    need = reference_torque(scenario.robot, t, scenario.reference.sample(t), scenario.disturbance, effort)
+    return need.excess(), need.excess(exact=True)
+
+
+def describe_check(scenario, excesses: tuple[Excess | None, Excess | None]) -> list[str]:
+    """The lines `blf-pin check` / `run` print for `check_scenario`'s result (none when it fits)."""
+    bound, exact = excesses
+    names = scenario.joint_names
+    source = "actuators.effort" if getattr(scenario, "actuators", None) is not None else "the URDF's effort"
+    out = []
+    if bound is not None:
+        out.append(f"{source}: the reference with the disturbance's bound may need more torque than the "
+                   f"actuators have: {bound.describe(names)}")
+    if exact is not None:
+        out.append(f"{source}: infeasible reference: exact tracking needs {exact.describe(names).split(': ', 1)[1]}; "
+                   "no controller can make q follow x_d there, and no bound is guaranteed while the torque saturates")
+    return out

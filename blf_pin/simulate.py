@@ -67,7 +67,8 @@ def simulate(
     actuators = controller.actuators  # clipping stage: log tau_cmd too (tau is the applied torque)
     if actuators is not None:
         res.effort = actuators.effort.copy()
-        res.tau_cmd = np.full_like(res.tau, np.nan)
+        if actuators.clips:
+            res.tau_cmd = np.full_like(res.tau, np.nan)
     log_cmd, tau_cmd = res.tau_cmd, controller.last.tau_cmd
     log_q, log_dq, log_qd, log_kq = res.q, res.dq, res.qd, res.kq
     log_e2, log_tau, log_f, log_fhat = res.e2, res.tau, res.f, res.fhat
