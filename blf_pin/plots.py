@@ -8,6 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 
 from .result import SimResult  # noqa: E402
 
@@ -38,7 +39,9 @@ def plot_tracking(r: SimResult, path: Path) -> Path:
         ax.plot(r.t, r.qd[:, j], "k--", lw=1.0, label="x_d")
         ax.plot(r.t, r.q[:, j], "C0", lw=1.2, label="q")
         kq = r.kq[:, j]
-        if (kq < 1e6).all():
+        if r.lower is not None:  # asymmetric limits: lower < q < upper
+            _limit_lines(ax, r.t, r.lower[:, j], r.upper[:, j])
+        elif (kq < 1e6).all():
             ax.fill_between(r.t, r.qd[:, j] - kq, r.qd[:, j] + kq, color="C0", alpha=0.12, label="x_d ± k_q")
             if r.center is not None and r.X1 is not None:
                 kc = kq + r.X1[j]
@@ -55,11 +58,36 @@ def plot_error(r: SimResult, path: Path) -> Path:
     for j, ax in enumerate(axes):
         ax.plot(r.t, r.e1[:, j], "C0", lw=1.2, label="e1")
         kq = r.kq[:, j]
-        if (kq < 1e6).all():
+        if r.ka is not None:  # asymmetric: e1 in (-k_a, k_b)
+            _limit_lines(ax, r.t, -r.ka[:, j], r.kb[:, j], ("-k_a = lower - x_d", "k_b = upper - x_d"))
+        elif (kq < 1e6).all():
             ax.plot(r.t, kq, "C3", lw=0.9, label="± k_q")
             ax.plot(r.t, -kq, "C3", lw=0.9)
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_ylabel(f"{r.joint_names[j]} [rad]")
+        ax.legend(loc="upper right", fontsize=7)
+    return _save(fig, path)
+
+
+def _limit_lines(ax, t, lower, upper, labels=("lower", "upper")) -> None:
+    """The finite parts of two limits (an absent side is +-inf and not drawn)."""
+    for values, style, label in ((lower, "C2", labels[0]), (upper, "C3", labels[1])):
+        if np.isfinite(values).all() and (np.abs(values) < 1e6).all():
+            ax.plot(t, values, style, lw=0.9, label=label)
+
+
+def plot_torque(r: SimResult, path: Path) -> Path:
+    """The applied torque, and with an actuator stage the law's command and +-effort."""
+    if r.tau_cmd is None:
+        return _simple(r, path, "tau", "control torque tau", "N m")
+    fig, axes = _grid(r.n, f"{r.name}: torque: applied tau and commanded tau_cmd")
+    for j, ax in enumerate(axes):
+        ax.plot(r.t, r.tau_cmd[:, j], "C1--", lw=1.0, label="tau_cmd")
+        ax.plot(r.t, r.tau[:, j], "C0", lw=1.2, label="tau (applied)")
+        if r.effort is not None and np.isfinite(r.effort[j]):
+            ax.axhline(r.effort[j], color="C3", lw=0.8, label="± effort")
+            ax.axhline(-r.effort[j], color="C3", lw=0.8)
+        ax.set_ylabel(f"{r.joint_names[j]} [N m]")
         ax.legend(loc="upper right", fontsize=7)
     return _save(fig, path)
 
@@ -91,7 +119,7 @@ def plot_run(r: SimResult, out: Path, *, observer: bool) -> list[Path]:
         plot_tracking(r, out / "tracking.png"),
         plot_error(r, out / "position_error.png"),
         _simple(r, out / "velocity_error.png", "e2", "velocity error e2 = dq - alpha", "rad/s"),
-        _simple(r, out / "torque.png", "tau", "control torque tau", "N m"),
+        plot_torque(r, out / "torque.png"),
     ]
     if observer:
         paths.append(plot_disturbance(r, out / "disturbance.png"))
