@@ -134,6 +134,7 @@ class Controller:
         self._tau_cmd, self._xi = np.full(n, np.nan), np.zeros(n)
         clips = actuators is not None and actuators.clips
         self._effort = actuators.effort if clips else None  # type: ignore[union-attr]
+        self._neg_effort = -self._effort if clips else None  # type: ignore[operator]
         self._aw = actuators.make_compensation() if clips else None  # type: ignore[union-attr]
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
@@ -243,7 +244,7 @@ class Controller:
             np.add(tau, aw.correction(M, self.law.K2), cmd)
         else:
             cmd[...] = tau
-        np.minimum(np.maximum(cmd, -self._effort, tau), self._effort, tau)
+        np.minimum(np.maximum(cmd, self._neg_effort, out=tau), self._effort, out=tau)
         if aw is not None:
             aw.advance(M, tau - cmd, self.dt)
             self._xi[...] = aw.xi

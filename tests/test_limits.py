@@ -314,15 +314,11 @@ def test_equal_to_quadratic_when_both_sides_are_infinite(two_link):
 # ---------------------------------------------------------------- closed loop vs the oracle
 @pytest.fixture(scope="module")
 def section6():
-    """DESIGN.md section 6's run: the continuous-time oracle and the ZOH loop at 1 and 0.5 ms."""
-    model = RobotModel.from_urdf(TWO_LINK)
-    lim = JointLimits.constant([-0.2, -0.6], [1.0, 0.3])
-    dist = Disturbance(M0=Sinusoid(0.0, 0.3, 1.0, [0.0, math.pi / 2]), C0=Sinusoid(0.0, 0.3, 0.5, [math.pi / 2, 0.0]),
-                       torque=Sinusoid.constant([1.5, -0.8]))
-    ctrl = BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0]))
-    zoh = {dt: zoh_run(model, ctrl, REF, SECTION6_Q0, [0.0, 0.0], duration=duration, dt=dt, limits=lim,
-                       observer=NonlinearObserver(np.array([20.0, 20.0])), disturbance=dist)
-           for dt, duration in ((1e-3, 20.0), (5e-4, 10.0))}
+    """DESIGN.md section 6's run: the continuous-time oracle and blf_pin.run of the shipped
+    scenarios/joint_limits_2link.yaml (the same run) at 1 and 0.5 ms."""
+    s = load_scenario(SCENARIOS / "joint_limits_2link.yaml")
+    assert s.limits is not None and np.array_equal(s.q0, SECTION6_Q0)
+    zoh = {dt: run(s.replace(dt=dt, duration=duration)) for dt, duration in ((1e-3, 20.0), (5e-4, 10.0))}
     law = section6_law()
     t = zoh[1e-3].t
     sol = law.integrate(SECTION6_Q0, [0.0, 0.0], t, rtol=1e-8, atol=1e-10)  # 5e-10 rad from rtol 1e-10
@@ -407,11 +403,15 @@ def test_closed_loop_stays_inside_while_e1_changes_sign_many_times(section6):
 def test_panda_near_its_urdf_limits_never_leaves_them():
     # Four Panda joints track references that come within 0.08-0.1 rad of their URDF limits
     # (margin 0.02), e1(0) up to 0.08 rad towards the nearer limit: q stays inside for 10 s.
-    s = load_scenario(SCENARIOS / "panda_tracking.yaml")
+    # The shipped scenarios/panda_limits.yaml (limits: urdf), run by blf_pin.run.
+    s = load_scenario(SCENARIOS / "panda_limits.yaml")
     model = s.robot
     lim = JointLimits.from_urdf(model.joints, 0.02)
     ref = Sinusoid([2.5, 1.2, 0.0, -2.356, 0.0, 0.45, 2.5], [0.3, 0.45, 0.3, 0.3, 0.3, 0.35, 0.3],
                    [0.6, 0.5, 0.7, 0.5, 0.9, 0.8, 1.0], [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    for side in ("lower", "upper"):  # the scenario's limits are the URDF's less the margin
+        np.testing.assert_array_equal(getattr(s.limits, side).offset, getattr(lim, side).offset)
+    np.testing.assert_array_equal(s.reference.offset, ref.offset)
     t = np.arange(10001) * 1e-3
     R = ref.sample(t)
     lo, up = (x.value for x in lim.sample_limits(t))
@@ -420,9 +420,9 @@ def test_panda_near_its_urdf_limits_never_leaves_them():
     x0 = R.value[0]
     q0 = x0 + np.where(up[0] - x0 < x0 - lo[0], np.minimum(0.6 * (up[0] - x0), 0.08), -np.minimum(0.6 * (x0 - lo[0]), 0.08))
     assert lim.check(t, R, q0) is None
-    r = zoh_run(model, s.make_controller(), ref, q0, np.zeros(7), duration=10.0, dt=1e-3, limits=lim,
-                observer=s.make_observer(), disturbance=s.disturbance)
-    assert r.completed
+    np.testing.assert_allclose(s.q0, q0, rtol=0, atol=5e-5)  # the file's q0, to its 4 decimals
+    r = run(s)
+    assert r.completed and r.constraint_satisfied
     margin = np.minimum(r.q - r.lower, r.upper - r.q)
     assert margin.min() > 0.05
     assert np.all(_sign_changes(r.e1) >= 4)  # both sides' bounds were used on every joint

@@ -12,7 +12,10 @@ from reference import SCENARIOS, TWO_LINK, closed_form_C, closed_form_M
 from scipy.integrate import solve_ivp
 from zoh import zoh_run
 
-from blf_pin import BLFController, NonlinearObserver, RobotModel, Sinusoid, load_scenario
+from blf_pin import BLFController, NonlinearObserver, RobotModel, Sinusoid, load_scenario, run
+from blf_pin.component import Controller
+from blf_pin.plant import PinocchioPlant
+from blf_pin.simulate import simulate
 from blf_pin.exceptions import BlfWarning
 from blf_pin.limits import JointLimits, select_side
 from blf_pin.saturation import AuxiliaryAntiWindup, clip_torque
@@ -53,16 +56,19 @@ def test_anti_windup_state_advances_exactly_over_a_hold():
 
 
 def test_compensation_changes_nothing_while_nothing_saturates():
-    # Delta = 0 at every step: xi stays 0 and the run is bit for bit the plain one.
-    s = load_scenario(SCENARIOS / "paper_case2.yaml")
-    kw = dict(duration=2.0, dt=s.dt, bound=s.bound, disturbance=s.disturbance, effort=np.full(2, 50.0))
-    plain = zoh_run(s.robot, s.make_controller(), s.reference, s.q0, s.dq0, observer=s.make_observer(), **kw)
-    comp = zoh_run(s.robot, s.make_controller(), s.reference, s.q0, s.dq0, observer=s.make_observer(),
-                   antiwindup=AuxiliaryAntiWindup(np.full(2, 20.0)), **kw)
+    # Delta = 0 at every step: xi stays 0 and the run (blf_pin.run) is bit for bit the plain
+    # one, and the unclipped one.
+    s = load_scenario(SCENARIOS / "paper_case2.yaml").replace(duration=2.0)
+    free = run(s)
+    plain = run(s.replace({"actuators": {"effort": 50.0, "saturation": "clip"}}))
+    comp = run(s.replace({"actuators": {"effort": 50.0, "saturation": "clip", "compensation": "auxiliary"}}))
     assert np.abs(plain.tau_cmd).max() < 50.0
     for name in ("q", "dq", "tau", "tau_cmd", "fhat"):
         np.testing.assert_array_equal(getattr(comp, name), getattr(plain, name))
-    assert np.all(comp.xi == 0.0)
+    for name in ("q", "dq", "tau", "fhat"):
+        np.testing.assert_array_equal(getattr(plain, name), getattr(free, name))
+    np.testing.assert_array_equal(plain.tau_cmd, plain.tau)
+    assert free.tau_cmd is None  # no actuator stage: no tau_cmd columns (the paper's CSV)
     aw = AuxiliaryAntiWindup(np.full(2, 20.0))
     assert not aw.active
     aw.advance(np.eye(2), np.array([0.0, -1.0]), 1e-3)
@@ -170,14 +176,26 @@ def test_the_package_compensation_reproduces_the_oracle_within_the_hold_error(sa
     dist = Disturbance(M0=Sinusoid(0.0, 0.3, 1.0, [0.0, math.pi / 2]), C0=Sinusoid(0.0, 0.3, 0.5, [math.pi / 2, 0.0]),
                        torque=Sinusoid.constant([1.5, -0.8]))
     errors = []
+    # the package: scenarios/joint_limits_2link.yaml (this loop) clipped and compensated, the
+    # Controller component and PinocchioPlant composed by blf_pin.simulate; xi read from
+    # Controller.last after every step
+    base = load_scenario(SCENARIOS / "joint_limits_2link.yaml")
+    assert np.array_equal(base.reference.offset, ref.offset)
+    assert np.array_equal(base.disturbance.torque.offset, dist.torque.offset)
     for dt in (1e-3, 5e-4, 2.5e-4):
-        r = zoh_run(model, BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0])), ref, SECTION6_Q0, [0.0, 0.0],
-                    duration=3.0, dt=dt, limits=JointLimits.constant([-0.2, -0.6], [1.0, 0.3]),
-                    observer=NonlinearObserver(np.array([20.0, 20.0])), disturbance=dist,
-                    effort=np.array([4.5, 2.5]), antiwindup=AuxiliaryAntiWindup(np.array([20.0, 20.0])))
+        s = base.replace({"actuators": {"effort": [4.5, 2.5], "saturation": "clip", "compensation": "auxiliary",
+                                        "K_xi": 20.0}}, dt=dt, duration=3.0)
+        ctrl = Controller.from_scenario(s)
+        xi = np.empty((int(round(3.0 / dt)) + 1, 2))
+
+        def keep(k, *_, ctrl=ctrl, xi=xi):
+            xi[k] = ctrl.last.xi
+
+        r = simulate(PinocchioPlant(s.robot, dt, s.disturbance), ctrl, q0=s.q0, dq0=s.dq0, duration=3.0,
+                     callbacks=[keep])
         assert r.completed and np.abs(r.tau).max(axis=0).tolist() == [4.5, 2.5]
         y = dense.sol(r.t)
-        errors.append((np.abs(r.q - y[0:2].T).max(), np.abs(r.xi - y[6:8].T).max()))
+        errors.append((np.abs(r.q - y[0:2].T).max(), np.abs(xi - y[6:8].T).max()))
     errors = np.array(errors)
     assert errors[0, 0] < 3e-3 and errors[2, 0] < 4e-4
     assert np.all(errors[:-1] / errors[1:] > 1.6)
@@ -194,7 +212,20 @@ def _case(case: int, effort, *, antiwindup=None, observer_gets_command=False, du
                    observer_gets_command=observer_gets_command)
 
 
+def _run_case(case: int, effort, mode: str = "clip", duration=10.0):
+    """blf_pin.run of the paper's case with |tau| <= effort: mode none (no limit), clip or auxiliary."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BlfWarning)
+        s = load_scenario(SCENARIOS / f"paper_case{case}.yaml")
+        if mode != "none":
+            s = s.replace({"actuators": {"effort": float(effort), "saturation": "clip",
+                                         "compensation": "auxiliary" if mode == "auxiliary" else "none"}})
+        return run(s.replace(duration=duration))
+
+
 def _summary(r):
+    if r.tau_cmd is None:  # blf_pin.run without an actuator stage: the command is applied
+        r.tau_cmd = r.tau
     sat = r.tau_cmd != r.tau
     late = r.t >= 5.0
     return dict(max_e1=np.abs(r.e1).max(axis=0), max_e1_over_kq=np.abs(r.e1 / r.kq).max(axis=0),
@@ -207,9 +238,8 @@ def _summary(r):
 
 @pytest.fixture(scope="module")
 def case3_15():
-    return {name: _summary(_case(3, effort, **kw)) for name, effort, kw in (
-        ("none", None, {}), ("clip", 15.0, {}),
-        ("auxiliary", 15.0, {"antiwindup": AuxiliaryAntiWindup(np.full(2, 20.0))}))}
+    # blf_pin.run; the shipped scenarios/paper_case3_saturated.yaml is case 3 with this clip
+    return {name: _summary(_run_case(3, 15.0, name)) for name in ("none", "clip", "auxiliary")}
 
 
 def test_case3_at_15_nm_clip_and_compensation(case3_15):
@@ -246,9 +276,7 @@ def test_case2_at_8_nm_what_clip_and_compensation_do_to_the_bound():
     # The constrained case 2 (k_q(0) = 0.15 / 0.1 rad) asks 13.6 N m at t = 0. With |tau| <= 8
     # the bound still holds, but the saturated start uses more of it on joint 1: max |e1|/k_q
     # 0.54 unsaturated, 0.62 clipped, 0.84 with the compensation (its phi^T xi term at work).
-    runs = {name: _summary(_case(2, effort, duration=3.0, **kw)) for name, effort, kw in (
-        ("none", None, {}), ("clip", 8.0, {}),
-        ("auxiliary", 8.0, {"antiwindup": AuxiliaryAntiWindup(np.full(2, 20.0))}))}
+    runs = {name: _summary(_run_case(2, 8.0, name, duration=3.0)) for name in ("none", "clip", "auxiliary")}
     for name, r in runs.items():
         print(name, {k: (np.round(v, 4).tolist() if isinstance(v, np.ndarray) else v) for k, v in r.items()})
     ratio = {name: r["max_e1_over_kq"][0] for name, r in runs.items()}
