@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 from asym_oracle import SECTION6_Q0
 from reference import SCENARIOS, closed_form_C, closed_form_G, closed_form_M
-from zoh import zoh_run
 
 import blf_pin
-from blf_pin import BLFController, NonlinearObserver, Sinusoid, load_scenario
-from blf_pin.feasibility import reference_torque
+from blf_pin import Sinusoid, load_scenario, run
+from blf_pin.feasibility import check_scenario, reference_torque
 from blf_pin.limits import JointLimits
 from blf_pin.signals import Disturbance
 
@@ -70,10 +69,15 @@ def test_the_check_against_the_closed_loop_under_clipping(two_link):
     outcome = {}
     for effort in ((9.5, 2.5), (9.5, 1.0), (4.5, 2.5)):
         need = reference_torque(two_link, t, R, SECTION6_DIST, effort=np.array(effort))
-        r = zoh_run(two_link, BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0])), SECTION6_REF, SECTION6_Q0,
-                    [0.0, 0.0], duration=3.0, dt=1e-3, limits=lim, observer=NonlinearObserver(np.array([20.0, 20.0])),
-                    disturbance=SECTION6_DIST, effort=np.array(effort))
+        s = load_scenario(SCENARIOS / "joint_limits_2link.yaml").replace(
+            {"actuators": {"effort": list(effort), "saturation": "clip"}}, duration=3.0)
+        r = run(s)  # the shipped section-6 scenario, clipped
         outcome[effort] = (need.excess(), need.excess(exact=True), r.completed)
+        # the scenario-level check (a 2001-point grid, the scenario's effort) finds the same
+        for mine, full in zip(check_scenario(s), outcome[effort][:2], strict=True):
+            assert (mine is None) == (full is None)
+            if full is not None:
+                assert mine.joint == full.joint and mine.ratio == pytest.approx(full.ratio, rel=1e-3)
     assert outcome[(9.5, 2.5)] == (None, None, True)
     bound, exact, completed = outcome[(9.5, 1.0)]
     assert bound.joint == 1 and exact.joint == 1 and exact.ratio > 1.5 and not completed
