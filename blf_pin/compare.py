@@ -210,6 +210,8 @@ class _Task:
     plots: bool
     transient: float
     saturation: str | None = None  # none, clip, auxiliary: the actuator stage of this run (None: the scenario's)
+    raw: Any = None  # the scenario's input mapping (overrides applied), re-validated in the worker
+    base_dir: str = "."
 
 
 def _run_task(task: _Task) -> SimResult:
@@ -217,11 +219,13 @@ def _run_task(task: _Task) -> SimResult:
     import warnings
 
     from .exceptions import BlfWarning
-    from .scenario import load_scenario
+    from .scenario import load_scenario, scenario_from_dict
 
     with warnings.catch_warnings():  # shown once, when the parent loaded the scenario
         warnings.simplefilter("ignore", BlfWarning)
-        scenario = load_scenario(task.path)
+        # the parent's scenario as it was given (a Scenario.replace'd one too), else the file
+        scenario = (scenario_from_dict(task.raw, base_dir=task.base_dir, file=task.path) if task.raw is not None
+                    else load_scenario(task.path))
     return _run_loaded(scenario, task)
 
 
@@ -349,7 +353,8 @@ def run_comparison(scenario: Scenario, barriers: Sequence[str] | None = None, *,
     if workers is None:
         workers = min(len(variants), os.cpu_count() or 1)
     tasks = [_Task(str(scenario.path) if scenario.path is not None else "", b,
-                   None if out is None else str(Path(out) / label), plots, transient, m)
+                   None if out is None else str(Path(out) / label), plots, transient, m,
+                   scenario.raw, str(scenario.base_dir))
              for (b, m), label in zip(variants, labels, strict=True)]
     if workers > 1 and scenario.path is not None and len(tasks) > 1:
         if out is not None and plots:

@@ -266,3 +266,13 @@ def test_compare_saturation_handling_on_one_scenario(tmp_path):
     # barriers x modes: labels barrier-mode
     c2 = run_comparison(s, ["improved_log", "tan"], saturation=["clip"], workers=1, plots=False)
     assert c2.barriers == ("improved_log-clip", "tan-clip")
+
+
+def test_compare_in_worker_processes_runs_the_scenario_as_replaced_not_as_the_file():
+    # workers re-validate the parent's input mapping (overrides included), not the file alone
+    s = load_scenario(SCENARIOS / "joint_limits_2link.yaml").replace(
+        {"actuators": {"effort": [4.5, 2.5], "saturation": "clip"}}, duration=0.2)
+    c = run_comparison(s, saturation=["none", "clip"], workers=2, plots=False)
+    assert np.abs(c.result("none").tau).max(axis=0)[0] > 4.5
+    assert np.abs(c.result("clip").tau).max(axis=0).tolist() == [4.5, 2.5]
+    assert c.result("clip").steps == 201
