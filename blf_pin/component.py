@@ -42,9 +42,9 @@ from .signals import Bound, SignalTable, Sinusoid
 if TYPE_CHECKING:
     from .barrier import Barrier
     from .limits import JointLimits
-    from .saturation import Actuators
     from .model import DynamicsTerms, RobotModel
     from .observer import Observer
+    from .saturation import Actuators
     from .scenario import Scenario
 
 _F64 = np.dtype(float)

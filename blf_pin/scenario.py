@@ -49,8 +49,8 @@ from .limits import JointLimits
 from .model import RobotModel, load_robot
 from .observer import OBSERVERS, Observer
 from .overrides import apply_overrides
-from .saturation import SATURATION_MODES, Actuators
 from .safe_yaml import read_yaml
+from .saturation import SATURATION_MODES, Actuators
 from .scenario_format import (
     ACTUATORS,
     COMPARE,

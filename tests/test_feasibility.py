@@ -6,13 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from asym_oracle import SECTION6_Q0
 from reference import SCENARIOS, closed_form_C, closed_form_G, closed_form_M
 
 import blf_pin
 from blf_pin import Sinusoid, load_scenario, run
 from blf_pin.feasibility import check_scenario, reference_torque
-from blf_pin.limits import JointLimits
 from blf_pin.signals import Disturbance
 
 SECTION6_REF = Sinusoid([0.5, -0.1], [0.4, 0.3], [1.0, 2.0], 0.0)
@@ -65,7 +63,6 @@ def test_the_check_against_the_closed_loop_under_clipping(two_link):
     # the check is about tracking, not a verdict on the bound.
     t = np.arange(0, 3001) * 1e-3
     R = SECTION6_REF.sample(t)
-    lim = JointLimits.constant([-0.2, -0.6], [1.0, 0.3])
     outcome = {}
     for effort in ((9.5, 2.5), (9.5, 1.0), (4.5, 2.5)):
         need = reference_torque(two_link, t, R, SECTION6_DIST, effort=np.array(effort))

@@ -7,15 +7,15 @@ import math
 import numpy as np
 import pytest
 from asym_oracle import SECTION6_Q0, section6_law
-from reference import SCENARIOS, TWO_LINK
+from reference import SCENARIOS
 from scipy.integrate import solve_ivp
 from zoh import zoh_run
 
-from blf_pin import BLFController, NonlinearObserver, RobotModel, Sinusoid, load_scenario, run
+from blf_pin import BLFController, Sinusoid, load_scenario, run
 from blf_pin.barrier import BARRIERS, make_barrier
 from blf_pin.limits import JointLimits, LimitViolation, select_side
 from blf_pin.model import JointInfo
-from blf_pin.signals import Disturbance, Samples
+from blf_pin.signals import Samples
 
 
 class Combination:

@@ -8,18 +8,18 @@ import warnings
 import numpy as np
 import pytest
 from asym_oracle import SECTION6_Q0, section6_law
-from reference import SCENARIOS, TWO_LINK, closed_form_C, closed_form_M
+from reference import SCENARIOS, closed_form_C, closed_form_M
 from scipy.integrate import solve_ivp
 from zoh import zoh_run
 
-from blf_pin import BLFController, NonlinearObserver, RobotModel, Sinusoid, load_scenario, run
+from blf_pin import BLFController, Sinusoid, load_scenario, run
 from blf_pin.component import Controller
-from blf_pin.plant import PinocchioPlant
-from blf_pin.simulate import simulate
 from blf_pin.exceptions import BlfWarning
 from blf_pin.limits import JointLimits, select_side
+from blf_pin.plant import PinocchioPlant
 from blf_pin.saturation import AuxiliaryAntiWindup, clip_torque
 from blf_pin.signals import Disturbance
+from blf_pin.simulate import simulate
 
 
 def test_clip_is_elementwise_and_infinite_effort_is_no_limit():
@@ -171,7 +171,6 @@ def test_the_package_compensation_reproduces_the_oracle_within_the_hold_error(sa
     # command drops from -7.3 to 0 N m within a millisecond, dominates xi's) and q's is below
     # 3e-3 rad at 1 ms (measured 2.8e-3) and 4e-4 rad at 0.25 ms.
     law, dense = saturated_oracle
-    model = RobotModel.from_urdf(TWO_LINK)
     ref = Sinusoid([0.5, -0.1], [0.4, 0.3], [1.0, 2.0], 0.0)
     dist = Disturbance(M0=Sinusoid(0.0, 0.3, 1.0, [0.0, math.pi / 2]), C0=Sinusoid(0.0, 0.3, 0.5, [math.pi / 2, 0.0]),
                        torque=Sinusoid.constant([1.5, -0.8]))
