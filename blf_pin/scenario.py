@@ -299,8 +299,6 @@ def _constraint(b: _Build) -> None:
         return
     lower = np.array([j.lower for j in b.robot.joints])
     upper = np.array([j.upper for j in b.robot.joints])
-    if "margin" in c and not get("from_urdf"):
-        raise b.ctx.error("constraint.margin", "margin goes with from_urdf: true or limits: urdf")
     if not get("from_urdf"):
         b.center = get("center", default=np.zeros(b.robot.n))
         b.k_c = get("k_c", default=math.inf)
@@ -358,8 +356,6 @@ def _joint_limits(b: _Build, c: dict[str, Any], asymmetric: list[str]) -> None:
         except ValueError as error:
             raise b.ctx.error("constraint.margin", str(error)) from None
     else:
-        if "margin" in c:
-            raise b.ctx.error("constraint.margin", "margin goes with limits: urdf (or from_urdf: true)")
         limits = JointLimits(get("lower", default=-math.inf), get("upper", default=math.inf))
     lo, up = limits.lower.offset, limits.upper.offset  # type: ignore[attr-defined]
     both = np.isfinite(lo) & np.isfinite(up)
@@ -488,6 +484,7 @@ def _actuators(b: _Build) -> None:
     """Effort limits [N m] and what the plant receives (docs/saturation.md)."""
     if b.top.get("actuators") is None:
         b.fields["actuators"] = None
+        b.resolved["actuators"] = None  # no limit: the law's torque is applied
         return
     a = b.section("actuators")
     get = lambda key: ACTUATORS.get(b.ctx, "actuators", a, key)  # noqa: E731

@@ -55,7 +55,7 @@ CONSTRAINT = Section([
     Key("from_urdf", Bool(), "k_c from the URDF limits: the distance from c to the nearer limit, less margin",
         default=False),
     Key("margin", PerJoint(NONNEGATIVE), "taken off the URDF range (with from_urdf or limits: urdf)", "rad",
-        default=0.0),
+        default=0.0, only_with=(("from_urdf", True), ("limits", "urdf"))),
     Key("lower", Signal(Number(finite=False), "rad"),
         "asymmetric form: lower limit, q > lower(t) (`-.inf`: none); excludes k_c, X1, center, from_urdf", "rad",
         default=Derived("`-.inf` when only upper is given")),

@@ -426,7 +426,15 @@ class Key:
     default: Any = NO_DEFAULT  # a literal (read through `type`), Derived("how"), or NO_DEFAULT
     required: bool | str = False  # True, or the text of the "missing (required ...)" message
     nullable: bool = False  # `null` means "absent"
-    only_with: tuple[str, Any] | None = None  # allowed only when that key has that value
+    only_with: tuple[str, Any] | tuple[tuple[str, Any], ...] | None = None  # allowed only when that key has
+    # that value (or a tuple of such pairs: when any of them holds)
+
+    @property
+    def only_with_pairs(self) -> tuple[tuple[str, Any], ...]:
+        """`only_with` as a tuple of (key, value) pairs (empty when unrestricted)."""
+        if not self.only_with:
+            return ()
+        return (self.only_with,) if isinstance(self.only_with[0], str) else self.only_with  # type: ignore[return-value]
 
 
 class Section(Type):
@@ -466,9 +474,10 @@ class Section(Type):
             if key.required and key.name not in value:
                 note = f" {key.required}" if isinstance(key.required, str) else ""
                 raise ctx.error(_sub(path, key.name), f"missing (required{note})")
-            if key.only_with and key.name in value and value.get(key.only_with[0]) != key.only_with[1]:
-                other, v = key.only_with
-                raise ctx.error(_sub(path, key.name), f"{key.name} goes with {other}: {_yaml(v)}")
+            pairs = key.only_with_pairs
+            if pairs and key.name in value and not any(value.get(o) == v for o, v in pairs):
+                raise ctx.error(_sub(path, key.name),
+                                f"{key.name} goes with " + " or ".join(f"{o}: {_yaml(v)}" for o, v in pairs))
         for group in self.exactly_one:
             if sum(g in value for g in group) != 1:
                 raise ctx.error(path, f"give exactly one of {' or '.join(group)}, got {show(value)}")
@@ -508,9 +517,14 @@ class Section(Type):
             if not isinstance(key.default, (Derived, _NoDefault)):
                 s["default"] = key.default
             props[key.name] = s
-            if key.only_with:
-                other, v = key.only_with
+            pairs = key.only_with_pairs
+            if len(pairs) == 1:
+                other, v = pairs[0]
                 conditions.append({"if": {"properties": {other: {"const": v}}, "required": [other]},
+                                   "else": {"not": {"required": [key.name]}}})
+            elif pairs:
+                conditions.append({"if": {"anyOf": [{"properties": {o: {"const": v}}, "required": [o]}
+                                                    for o, v in pairs]},
                                    "else": {"not": {"required": [key.name]}}})
         s = {"type": "object", "properties": props, "additionalProperties": False}
         if self.doc:

@@ -72,7 +72,7 @@ def test_one_sided_limit_leaves_the_other_side_unbounded():
     ({"lower": -0.2, "k_c": 1.0}, "constraint.k_c", "excludes k_c"),
     ({"upper": 1.0, "center": 0.0}, "constraint.center", "excludes center"),
     ({"limits": "urdf", "lower": -0.2}, "constraint.lower", "give one or the other"),
-    ({"lower": -0.2, "margin": 0.1}, "constraint.margin", "goes with limits: urdf"),
+    ({"lower": -0.2, "margin": 0.1}, "constraint.margin", "goes with from_urdf: true or limits: urdf"),
     ({"limits": "urdf", "margin": 3.2}, "constraint.margin", "leaves no range for joint"),
     ({"limits": "file"}, "constraint.limits", "known: urdf"),
     ({"k_c": 0.3, "margin": 0.1}, "constraint.margin", "goes with from_urdf"),
