@@ -1,6 +1,6 @@
 """Command line: argument parsing and exit codes only (DESIGN.md section 4).
 
-    blf-pin run SCENARIO [--out DIR] [--no-plots]
+    blf-pin run SCENARIO [--out DIR] [--no-plots] [--log-every N]
                 [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
     blf-pin compare SCENARIO [--barriers B1,B2,...] [--saturation [none,clip,auxiliary]] [--out DIR] [--no-plots]
@@ -8,21 +8,27 @@
     blf-pin sweep SWEEP [--out DIR] [--jobs N] [--dask ADDRESS|local[:N]] [--resume] [--save-runs] [--no-plots]
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
-written), 2 bad input (one line on stderr naming file, key and value).
+written), 2 bad input (one line on stderr naming file, key and value, nothing written),
+130 interrupted by Ctrl-C (SIGINT), 143 by SIGTERM (handled as Ctrl-C: what was computed is
+written). Every message to stderr is one line.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import warnings
 from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
-from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError
+from .exceptions import BlfError, ConstraintBreach, Interrupted, ModelError, ScenarioError, SimulationError, printable
+from .interrupts import Terminated, deferred, handle_signals, last_signal
 
-EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
                       help="write a self-contained replay of the run (plays offline in a browser)")
     view.add_argument("--fps", type=_positive, default=30.0,
                       help="frames per simulated second for --view and --record (default 30)")
+    run.add_argument("--log-every", type=_positive_int, default=1, metavar="N",
+                     help="keep every N-th step in trajectory.csv (t = 0 and the last step always; the metrics "
+                          "and figures use every step)")
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
     _add_compare(sub)
@@ -134,19 +143,39 @@ def metrics_table(metrics: dict) -> str:
                      for r in rows)
 
 
-def _make_folder(option: str, folder: Path) -> None:
-    """Create an output folder before the run, so that an unwritable place costs no simulation."""
-    if folder.exists() and not folder.is_dir():
-        raise ScenarioError(f"{option} {folder}: exists and is not a folder")
+def _check_record(record: Path, out: Path) -> Path | None:
+    """Check the --record path before the run. Returns its path relative to `out` when it lies
+    inside the output folder (it is then written with the run's files, as one set)."""
+    from .output import check_output_file
+
+    shown = f"--record {printable(os.fspath(record))}"
+    if record.suffix.lower() not in (".html", ".htm"):
+        raise ScenarioError(f"{shown}: the replay is an HTML file; name it *.html")
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        if record.is_dir():
+            raise ScenarioError(f"{shown}: is a folder; give the replay's file name")
+        target, folder = record.resolve(), out.resolve()
     except OSError as error:
-        raise ScenarioError(f"{option} {folder}: cannot create the folder: {error.strerror}") from None
+        raise ScenarioError(f"{shown}: cannot use this path: {error.strerror or error}") from None
+    if target == folder:
+        raise ScenarioError(f"{shown}: is the --out folder")
+    if folder in target.parents:
+        return target.relative_to(folder)
+    check_output_file(record, "--record")
+    return None
+
+
+def _save_replay(recorder, path: Path) -> Path:
+    """The replay, written under a temporary name beside `path` and renamed to it."""
+    from .output import private_folder
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with private_folder(path.parent, path.name) as tmp:
+        os.replace(recorder.save(tmp / path.name), path)
+    return path
 
 
 def _load(path: Path):
-    import warnings
-
     from .exceptions import BlfWarning
     from .scenario import load_scenario
 
@@ -154,7 +183,7 @@ def _load(path: Path):
         warnings.simplefilter("ignore", BlfWarning)
         scenario = load_scenario(path)
     for w in scenario.warnings:
-        print(f"warning: {w}", file=sys.stderr)
+        print(f"warning: {printable(w)}", file=sys.stderr)
     return scenario
 
 
@@ -175,8 +204,15 @@ def _cmd_check(args) -> int:
     return EXIT_OK
 
 
+def _interrupt_code(error: BaseException | None = None) -> int:
+    terminated = isinstance(error, Terminated) or (error is None and last_signal() == signal.SIGTERM)
+    return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
+
+
 def _cmd_run(args) -> int:
-    from .output import write_run
+    from .output import Staging, check_output_folder, write_run_data, write_run_figures
+    from .progress import progress_callbacks
+    from .result import ordinal
     from .scenario import dump_resolved
     from .simulate import run
 
@@ -187,10 +223,13 @@ def _cmd_run(args) -> int:
                         ("--keep-open", args.keep_open)):
         if given and not args.view:
             raise ScenarioError(f"{flag} needs --view")
-    if args.record is not None and args.record.suffix.lower() not in (".html", ".htm"):
-        raise ScenarioError(f"--record {args.record}: the replay is an HTML file; name it *.html")
+    # every output path is checked before the run: a bad one costs no simulation
+    record_in_out = _check_record(args.record, out) if args.record is not None else None
+    check_output_folder(out, "--out")
     callbacks: list = []
     viewer = recorder = None
+    # --view alone: the run is over in seconds, so keep the page up until Enter (when someone can press it)
+    hold = args.view and args.zmq_url is None and args.realtime is None and not args.keep_open and _interactive()
     if args.view or args.record is not None:
         from .viewer import LiveViewer, Recorder
 
@@ -202,40 +241,80 @@ def _cmd_run(args) -> int:
 
             frame = np.vstack([s.q0, s.reference.sample(np.linspace(0.0, s.duration, 200)).value])
             viewer = LiveViewer(s.robot, zmq_url=args.zmq_url, fps=args.fps, realtime=args.realtime,
-                                keep_open=args.keep_open, frame=frame)
+                                keep_open=args.keep_open or hold, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
-    _make_folder("--out", out)
-    if args.record is not None:
-        _make_folder("--record", args.record.parent)
-    print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
-          f"{s.n} joints", flush=True)
-    result = run(s, callbacks=callbacks)
-    if recorder is not None:
-        print(f"replay: {recorder.save(args.record)} ({recorder.frames} frames)")
-    metrics = result.metrics()
-    metrics["scenario_file"] = str(args.scenario)
-    written = write_run(result, metrics, dump_resolved(s), out, plots=not args.no_plots, observer=s.kf is not None)
-    status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
+    steps = round(s.duration / s.dt) + 1
+    print(f"{s.name}: simulating {s.duration:g} s ({steps} steps of {s.dt:g} s), {s.n} joints", flush=True)
+    result = run(s, callbacks=[*callbacks, *progress_callbacks(steps, name=s.name)])
+    stopped: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM while the files were written
+    with Staging(out, option="--out") as stage:
+        with deferred(raise_at_end=False) as held:  # the data files are written whole, Ctrl-C or not
+            metrics = result.metrics()
+            metrics["scenario_file"] = str(args.scenario)
+            write_run_data(result, metrics, dump_resolved(s), stage.path, log_every=args.log_every)
+        stage.complete = True  # from here on the set is kept whatever happens
+        stopped = held.interrupt()
+        try:
+            if stopped is None and recorder is not None and record_in_out is not None:
+                _save_replay(recorder, stage.path / record_in_out)
+            if stopped is None and not args.no_plots:
+                write_run_figures(result, stage.path, observer=s.kf is not None)
+        except KeyboardInterrupt as error:
+            stopped = error
+    if recorder is not None and record_in_out is None and stopped is None:
+        print(f"replay: {_save_replay(recorder, args.record)} ({recorder.frames} frames)")
     rtf = metrics["realtime_factor"]
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
-          f"({metrics['us_per_step']:.3g} us/step, {rtf:.3g}x real time), {status}")
+          f"({metrics['us_per_step'] or 0:.3g} us/step, {rtf or 0:.3g}x real time), {run_status(result)}")
     print(metrics_table(metrics))
-    print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    names = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
+    rows = f", every {ordinal(args.log_every)} step: {metrics['csv_rows']} rows" if args.log_every > 1 else ""
+    print(f"wrote {out}/ ({', '.join(n for n in names if not n.startswith('.'))}{rows})")
+    if stopped is not None:
+        print(f"blf-pin: interrupted while writing the files; {out}/ holds the data files of all "
+              f"{result.steps} steps and the figures drawn before", file=sys.stderr)
+        return _interrupt_code(stopped)
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
         viewer.wait()
+    elif viewer is not None and hold:
+        print(f"viewer: still serving {viewer.url}; press Enter (or Ctrl-C) to stop it", flush=True)
+        viewer.wait(until_enter=True)
     if isinstance(result.failure, Interrupted):
-        print(f"blf-pin: {result.failure}", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        code = _interrupt_code()
+        by = " by SIGTERM" if code == EXIT_TERMINATED else ""
+        print(f"blf-pin: {printable(str(result.failure))}{by}; {out}/ holds every step up to then", file=sys.stderr)
+        return code
     if result.failure is not None:
-        print(f"blf-pin: run failed: {result.failure}", file=sys.stderr)
+        print(f"blf-pin: run failed: {printable(str(result.failure))}", file=sys.stderr)
         return EXIT_RUN_FAILED
     return EXIT_OK
 
 
+def run_status(result) -> str:
+    """The run summary's last word: what the run did, not only whether the bound held."""
+    if isinstance(result.failure, Interrupted):
+        return f"INTERRUPTED at t = {result.failure.t:.6g} s (bound held up to then)" if result.constraint_satisfied \
+            else f"INTERRUPTED at t = {result.failure.t:.6g} s, CONSTRAINT BREACHED"
+    if isinstance(result.failure, ConstraintBreach):
+        return "CONSTRAINT BREACHED"
+    if result.failure is not None:
+        return f"FAILED at t = {result.failure.t:.6g} s (a value stopped being finite)"
+    return "constraint satisfied" if result.constraint_satisfied else "CONSTRAINT BREACHED"
+
+
+def _interactive() -> bool:
+    """Whether someone can press Enter: stdin is a terminal."""
+    try:
+        return sys.stdin is not None and sys.stdin.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
 def _cmd_compare(args) -> int:
     from .compare import notes, parse_barriers, parse_saturation, run_comparison, text_table, write_comparison
+    from .output import Staging, check_output_folder
 
     barriers = parse_barriers(args.barriers) if args.barriers is not None else None
     saturation = None
@@ -243,23 +322,43 @@ def _cmd_compare(args) -> int:
         saturation = parse_saturation(args.saturation) if args.saturation else ()
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
-    _make_folder("--out", out)
-    c = run_comparison(s, barriers, out=out, plots=not args.no_plots, workers=args.jobs, saturation=saturation)
-    written = write_comparison(c, out, plots=not args.no_plots)
+    check_output_folder(out, "--out")
+    finished: list[str] = []
+
+    def done(barrier: str, result) -> None:
+        finished.append(barrier)
+        print(f"{s.name}: {barrier}: {result.steps} of {result.planned_steps} steps", flush=True)
+
+    try:
+        # the whole folder is one set: the runs that finished are kept if the comparison is stopped
+        with Staging(out, option="--out") as stage:
+            c = run_comparison(s, barriers, out=stage.path, plots=not args.no_plots, workers=args.jobs,
+                               saturation=saturation, on_done=done)
+            stage.complete = True
+            written = write_comparison(c, stage.path, plots=not args.no_plots)
+    except KeyboardInterrupt as error:
+        code = _interrupt_code(error)
+        kept = f"kept the runs that finished ({', '.join(finished)}) in {out}/" if finished else \
+            "no run had finished"
+        print(f"blf-pin: {'terminated by SIGTERM' if code == EXIT_TERMINATED else 'interrupted'}; {kept}",
+              file=sys.stderr)
+        return code
     what = "runs (barrier x saturation handling)" if c.saturation else "barriers"
     print(f"{s.name}: {len(c.barriers)} {what}, same k1, K2, observer and disturbance")
     print(text_table(c))
     for line in notes(c)[3:]:
         print(line)
     print(f"wrote {out}/ ({', '.join(p.name for p in written)}; {', '.join(b + '/' for b in c.barriers)})")
-    for b in c.failed:
-        print(f"blf-pin: run failed: {b}: {c.result(b).failure}", file=sys.stderr)
+    if c.failed:  # one line, whatever the number of failed runs
+        by_message: dict[str, list[str]] = {}
+        for b in c.failed:
+            by_message.setdefault(str(c.result(b).failure), []).append(b)
+        failures = "; ".join(f"{', '.join(bs)}: {message}" for message, bs in by_message.items())
+        print(f"blf-pin: run failed: {printable(failures)}", file=sys.stderr)
     return EXIT_RUN_FAILED if c.failed else EXIT_OK
 
 
 def _cmd_sweep(args) -> int:
-    import warnings
-
     from .exceptions import BlfWarning
     from .study import load_sweep, run_sweep
     from .study.backends import WorkerLost
@@ -277,7 +376,7 @@ def _cmd_sweep(args) -> int:
                       plots=not args.no_plots, progress=True, chunk_size=args.chunk)
     except SweepInterrupted as stop:
         print(f"blf-pin: sweep {stop}; --resume continues it", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _interrupt_code()  # 130, or 143 for SIGTERM
     except WorkerLost as error:
         print(f"blf-pin: sweep failed: {error}", file=sys.stderr)
         return EXIT_RUN_FAILED
@@ -296,28 +395,41 @@ def _cmd_sweep(args) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    try:
-        return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare,
-                "sweep": _cmd_sweep}[args.command](args)
-    except (ScenarioError, ModelError) as error:
-        print(f"blf-pin: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SimulationError as error:
-        print(f"blf-pin: run failed: {error}", file=sys.stderr)
-        return EXIT_RUN_FAILED
-    except BlfError as error:
-        print(f"blf-pin: error: {error}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("blf-pin: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
-        sys.stderr.close()
-        return EXIT_OK
-    except OSError as error:  # e.g. the disk filled up while writing the files
-        print(f"blf-pin: error: cannot write {error.filename or ''}: {error.strerror or error}", file=sys.stderr)
-        return EXIT_RUN_FAILED
+    """The command line; returns the exit code. SIGTERM is handled as Ctrl-C (exit 143)."""
+    with handle_signals(), warnings.catch_warnings():
+        # numerical noise (overflow in a diverging run) is not for the user: the run's own
+        # message says what happened
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            args = _parser().parse_args(argv)
+            return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare,
+                    "sweep": _cmd_sweep}[args.command](args)
+        except (ScenarioError, ModelError) as error:
+            _error(f"error: {error}")
+            return EXIT_BAD_INPUT
+        except SimulationError as error:
+            _error(f"run failed: {error}")
+            return EXIT_RUN_FAILED
+        except BlfError as error:
+            _error(f"error: {error}")
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt as error:
+            code = _interrupt_code(error)
+            _error("terminated by SIGTERM" if code == EXIT_TERMINATED else "interrupted")
+            return code
+        except BrokenPipeError:  # e.g. `blf-pin run ... | head -1`
+            sys.stderr.close()
+            return EXIT_OK
+        except MemoryError:
+            _error("error: out of memory")
+            return EXIT_RUN_FAILED
+        except OSError as error:  # e.g. the disk filled up while writing the files
+            _error(f"error: cannot write {error.filename or ''}: {error.strerror or error}")
+            return EXIT_RUN_FAILED
+
+
+def _error(message: str) -> None:
+    print(f"blf-pin: {printable(message)}", file=sys.stderr)
 
 
 if __name__ == "__main__":  # pragma: no cover

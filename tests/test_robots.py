@@ -20,7 +20,7 @@ def test_shipped_robot_scenarios_hold_their_bounds(name, n):
     assert s.n == n and not s.warnings
     r = run(s)
     assert r.completed and r.constraint_satisfied
-    assert np.max(r.e1_over_kq()) < 1.0
+    assert np.max(r.e1_over_kq) < 1.0
     m = r.metrics()
     assert all(j["max_abs_tau_over_effort"] is not None for j in m["joints"])
     late = r.t >= r.t[-1] - 2.0
@@ -116,7 +116,7 @@ BAD = {
     "unknown_example": (_panda(**{"robot.example": "pandaa"}), "did you mean 'panda'"),
     "reference_leaves_limits": (_panda(**{"constraint.center": 0.0}), "outside its URDF limits"),
     "wrong_length_7": (_panda(**{"initial.q": [0.0] * 6}), "expected 7 values"),
-    "fingers_not_locked": (_panda(**{"robot.locked_joints": []}), "expected 9 values"),
+    "fingers_not_locked": (_panda(**{"robot.locked_joints": []}), "joint 'panda_finger_joint2' mimics joint 'panda_finger_joint1'"),
 }
 
 
