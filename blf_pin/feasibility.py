@@ -124,7 +124,10 @@ def check_scenario(scenario, points: int = CHECK_POINTS) -> tuple[Excess | None,
         return None, None
     steps = int(round(scenario.duration / scenario.dt))
     t = np.linspace(0.0, steps * scenario.dt, min(points, steps + 1))
-    need = reference_torque(scenario.robot, t, scenario.reference.sample(t), scenario.disturbance, effort)
+    with np.errstate(all="ignore"):  # e.g. gravity 1e308: the run itself reports its non-finite values
+        need = reference_torque(scenario.robot, t, scenario.reference.sample(t), scenario.disturbance, effort)
+    if not (np.isfinite(need.need).all() and np.isfinite(need.tracking).all()):
+        return None, None  # no verdict on a torque that is not a number
     return need.excess(), need.excess(exact=True)
 
 
@@ -138,6 +141,9 @@ def describe_check(scenario, excesses: tuple[Excess | None, Excess | None]) -> l
         out.append(f"{source}: the reference with the disturbance's bound may need more torque than the "
                    f"actuators have: {bound.describe(names)}")
     if exact is not None:
-        out.append(f"{source}: infeasible reference: exact tracking needs {exact.describe(names).split(': ', 1)[1]}; "
-                   "no controller can make q follow x_d there, and no bound is guaranteed while the torque saturates")
+        name = names[exact.joint] if exact.joint < len(names) else f"#{exact.joint + 1}"
+        out.append(f"{source}: infeasible reference: joint {name}: exact tracking needs {exact.need:.4g} N m at "
+                   f"t = {exact.t:.6g} s, {exact.ratio:.3g} x its effort limit {exact.effort:.4g} N m (first exceeded "
+                   f"at t = {exact.t_first:.6g} s); no controller can make q follow x_d there, and no bound is "
+                   "guaranteed while the torque saturates")
     return out

@@ -225,8 +225,8 @@ def test_check_names_an_infeasible_reference_and_run_warns(tmp_path, capsys):
     lines = [line for line in err.splitlines() if "actuators.effort" in line]
     assert len(lines) == 2, err
     assert "joint joint2: the reference needs" in lines[0] and "x its effort limit 1 N m" in lines[0]
-    assert "infeasible reference: exact tracking needs" in lines[1] and "at t = 0 s" in lines[1]
-    ratio = float(lines[1].split(", ")[1].split(" x ")[0])
+    assert "infeasible reference: joint joint2: exact tracking needs" in lines[1] and "at t = 0 s" in lines[1]
+    ratio = float(lines[1].split("s, ")[1].split(" x ")[0])
     assert 1.5 < ratio < 3.0  # measured 2.04 (test_feasibility.py)
     code = main(["run", str(path), "--out", str(tmp_path / "out"), "--no-plots"])
     out, err = capsys.readouterr()
