@@ -18,8 +18,10 @@ One step at t = k dt, in order; each stage is where later work slots in:
    f_hat at this state, then BLFController.virtual_into (eqs. 21-25) and torque_into (eq. 33)
    into preallocated buffers. Both are elementwise over a leading axis except the barrier's
    max u^2 and M0 alpha' (a batch of B runs, issue 11, makes the buffers (B, n); store its
-   gains as (B, n) too: numpy buffers a broadcast (n,) operand); a compiled path (issue 13)
-   replaces this stage by one call on the same buffers.
+   gains as (B, n) too: numpy buffers a broadcast (n,) operand). The compiled path
+   (issue 13, blf_pin.fast: built-in barriers and observers, numba installed) does stages 1-6
+   as CRBA + RNEA and one kernel call on the same buffers; a controller with asymmetric limits
+   or an actuator stage takes the numpy path.
 5. actuator (blf_pin.saturation, only when the scenario clips): tau_cmd = the law's torque (plus
    the auxiliary anti-windup correction (K2 - M0 K_xi) xi), tau = clip(tau_cmd, -effort, effort),
    xi advanced with Delta = tau - tau_cmd; last.tau is the applied torque. Without saturation
@@ -37,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from . import fast as _fast
 from .checks import number
 from .controller import BLFController, LawBuffers
 from .exceptions import InputTypeError, ModelError, SimulationError
@@ -145,8 +148,10 @@ class Controller:
         self.limits = limits
         self.actuators = actuators  # the effort limits; the stage runs only when it clips
         self._table = SignalTable(self._sample if limits is None else self._sample_sides, self.dt)
-        self._out = LawBuffers.full(self._shape)
-        self._xd, self._kq, self._dkq, self._fhat = (np.full(n, np.nan) for _ in range(4))
+        # the law's buffers, x_d, k_q, k_q', f_hat: rows of one workspace (the compiled path's, issue 13)
+        self._w = _fast.workspace(n)
+        self._out = LawBuffers(*self._w[:9, :n])
+        self._xd, self._kq, self._dkq, self._fhat = self._w[9:13, :n]
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
         self._tau_cmd, self._xi = np.full(n, np.nan), np.zeros(n)
@@ -160,6 +165,10 @@ class Controller:
                                 "tau_cmd": self._tau_cmd if clips else o.tau,
                                 "xi": self._xi}, self)
         self._ready = False
+        # None: the numpy path (numba off, a barrier of one's own, asymmetric limits or an actuator stage)
+        self._fast = _fast.for_controller(self) if limits is None and not clips else None
+        if self._fast is not None:
+            self._step = self._fast.step  # type: ignore[method-assign]  # stages 1-6 compiled (blf_pin.fast)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
@@ -189,6 +198,8 @@ class Controller:
         self._check_finite("reset", 0.0, q0, dq0)
         if self.observer is not None:
             self.observer.reset(self._terms_at(q0, dq0, self._need_C), dq0)
+        if self._fast is not None:
+            self._fast.reset()
         for a in (*self._out, self._xd, self._kq, self._dkq, self._tau_cmd):
             a.fill(np.nan)
         self._xi.fill(0.0)
