@@ -251,7 +251,9 @@ def plot_tracking(r: SimResult, path: str | Path | None = None) -> Figure:
         ax.plot(r.t, r.q[:, j], "C0", lw=1.3, label="q", zorder=3)  # drawn first: first in the legend
         ax.plot(r.t, r.qd[:, j], "k--", lw=1.0, label="x_d", zorder=3)
         span = _span(r.q[:, j], r.qd[:, j])
-        if (kq < UNCONSTRAINED).all() and np.nanmin(kq) > OFF_SCALE * span:
+        if r.lower is not None:  # asymmetric limits (issue 9): lower < q < upper
+            _limit_lines(ax, r.t, r.lower[:, j], r.upper[:, j])
+        elif (kq < UNCONSTRAINED).all() and np.nanmin(kq) > OFF_SCALE * span:
             _note(ax, f"x_d ± k_q and c ± k_c off the scale (k_q ≥ {np.nanmin(kq):.3g} rad)")
         elif (kq < UNCONSTRAINED).all():
             ax.fill_between(r.t, r.qd[:, j] - kq, r.qd[:, j] + kq, color="C0", alpha=0.12, lw=0, label="x_d ± k_q")
@@ -273,7 +275,9 @@ def plot_error(r: SimResult, path: str | Path | None = None) -> Figure:
         kq = r.kq[:, j]
         ax.axhline(0.0, color="k", lw=0.5)
         ax.plot(r.t, r.e1[:, j], "C0", lw=1.3, label="e1", zorder=3)
-        if (kq < UNCONSTRAINED).all() and np.nanmin(kq) > OFF_SCALE * 2 * _peak(r.e1[:, j]):
+        if r.ka is not None:  # asymmetric: e1 in (-k_a, k_b)
+            _limit_lines(ax, r.t, -r.ka[:, j], r.kb[:, j], ("-k_a = lower - x_d", "k_b = upper - x_d"))
+        elif (kq < UNCONSTRAINED).all() and np.nanmin(kq) > OFF_SCALE * 2 * _peak(r.e1[:, j]):
             _note(ax, f"± k_q off the scale (k_q ≥ {np.nanmin(kq):.3g} rad)")
         elif (kq < UNCONSTRAINED).all():
             ax.plot(r.t, kq, "C3", lw=1.0, label="± k_q")
@@ -284,6 +288,14 @@ def plot_error(r: SimResult, path: str | Path | None = None) -> Figure:
     _mark_stop(axes, _windows(float(r.t[-1]) if r.steps else 0.0, None), r, values=r.e1)
     _finish(fig, axes)
     return _maybe_save(fig, path)
+
+
+def _limit_lines(ax: Axes, t: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                 labels: tuple[str, str] = ("lower", "upper")) -> None:
+    """The finite sides of asymmetric limits (an absent side is -inf / +inf and not drawn)."""
+    for values, color, label in ((lower, "C2", labels[0]), (upper, "C3", labels[1])):
+        if np.isfinite(values).all() and (np.abs(values) < UNCONSTRAINED).all():
+            ax.plot(t, values, color, lw=1.0, label=label)
 
 
 def _signal_figure(r: SimResult, title: str, unit: str,
@@ -317,8 +329,13 @@ def plot_velocity_error(r: SimResult, path: str | Path | None = None) -> Figure:
 
 
 def plot_torque(r: SimResult, path: str | Path | None = None) -> Figure:
-    """The control torque tau per joint (the transient apart when it dwarfs the rest)."""
-    return _signal_figure(r, "control torque tau", "N m", [(r.tau, "tau", {"color": "C0", "lw": 1.1})], path)
+    """The control torque tau per joint (the transient apart when it dwarfs the rest); with an
+    actuator stage (issue 9) the applied tau and the law's tau_cmd."""
+    if r.tau_cmd is None:
+        return _signal_figure(r, "control torque tau", "N m", [(r.tau, "tau", {"color": "C0", "lw": 1.1})], path)
+    return _signal_figure(r, "torque: applied tau (clipped to the effort) and commanded tau_cmd", "N m",
+                          [(r.tau_cmd, "tau_cmd", {"color": "C1", "lw": 1.0, "ls": "--"}),
+                           (r.tau, "tau (applied)", {"color": "C0", "lw": 1.1})], path)
 
 
 def plot_disturbance(r: SimResult, path: str | Path | None = None) -> Figure:

@@ -2,6 +2,10 @@
 
 Every array has one row per control step, including t = 0, and one column per joint in
 model order: q, dq, qd (= x_d), e1, e2, kq, tau, f, fhat. kq is inf when unconstrained.
+Two optional groups (absent from the paper's form, whose columns stay as DESIGN.md section 4
+fixes them): with asymmetric limits, kq is the bound on the side of e1 (|e1| < kq still
+means inside) and ka = x_d - lower, kb = upper - x_d follow kq; with an actuator stage
+(`actuators.saturation: clip`), tau is the applied torque and tau_cmd (the law's) follows fhat.
 A run that stopped early (a breach, a non-finite value, Ctrl-C) keeps every step up to
 then and says so: `status`, its repr, `warnings` and `raise_for_failure()`.
 """
@@ -21,6 +25,19 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 SIGNALS = ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat")
+OPTIONAL = ("ka", "kb", "tau_cmd", "lower", "upper")  # None unless the run has them
+
+
+def _csv_signals(result: SimResult) -> list[str]:
+    """The CSV's signal groups in order: ka, kb after kq and tau_cmd after fhat when present."""
+    out = []
+    for s in SIGNALS:
+        out.append(s)
+        if s == "kq" and result.ka is not None:
+            out += ["ka", "kb"]
+        if s == "fhat" and result.tau_cmd is not None:
+            out.append("tau_cmd")
+    return out
 
 
 @dataclass(repr=False)
@@ -48,6 +65,11 @@ class SimResult:
     center: np.ndarray | None = None  # constraint centre c [rad]: |q - c| < k_c = k_q + X1
     X1: np.ndarray | None = None  # [rad]
     extra: dict[str, Any] = field(default_factory=dict)
+    ka: np.ndarray | None = None  # asymmetric limits: x_d - lower [rad]
+    kb: np.ndarray | None = None  # upper - x_d [rad]
+    lower: np.ndarray | None = None  # the limits themselves [rad] (for figures)
+    upper: np.ndarray | None = None
+    tau_cmd: np.ndarray | None = None  # actuator stage: the law's torque [N m] (tau: the applied one)
 
     @classmethod
     def allocate(cls, name: str, joint_names: tuple[str, ...], t: np.ndarray, dt: float) -> SimResult:
@@ -58,8 +80,9 @@ class SimResult:
     def truncate(self, rows: int) -> None:
         """Keep the first `rows` steps (a run that stopped early keeps what it computed)."""
         self.t = self.t[:rows]
-        for s in SIGNALS:
-            setattr(self, s, getattr(self, s)[:rows])
+        for s in SIGNALS + OPTIONAL:
+            if getattr(self, s) is not None:
+                setattr(self, s, getattr(self, s)[:rows])
 
     # ------------------------------------------------------------------ properties
     @property
@@ -172,6 +195,14 @@ class SimResult:
                 item["effort"] = effort if np.isfinite(effort) else None
                 peak = item["max_abs_tau"]  # None when no torque of the run was finite
                 item["max_abs_tau_over_effort"] = peak / effort if np.isfinite(effort) and peak is not None else None
+            if self.tau_cmd is not None:
+                cmd = self.tau_cmd[:, j]
+                item["max_abs_tau_cmd"] = _max(np.abs(cmd))
+                # steps whose command the clip changed (the applied torque at the limit)
+                item["saturated_fraction"] = float(np.mean(cmd != tau)) if self.steps else 0.0
+            if self.ka is not None:
+                item["min_margin_to_limit"] = _min(np.minimum(self.q[:, j] - self.lower[:, j],
+                                                              self.upper[:, j] - self.q[:, j]))
             joints.append(item)
         breach = self.breach
         return {
@@ -190,7 +221,8 @@ class SimResult:
             "transient_s": transient,
             "breach": None if breach is None else {
                 "t": breach.t, "step": breach.step, "joint": breach.joint,
-                "abs_e1": abs(breach.e1), "k_q": breach.k_q, "by": abs(breach.e1) - breach.k_q},
+                "abs_e1": abs(breach.e1), "k_q": breach.k_q, "by": abs(breach.e1) - breach.k_q,
+                **({} if getattr(breach, "limit", None) is None else {"limit": breach.limit[0]})},
             "failure": None if self.failure is None else str(self.failure),
             "csv_joints": {str(j + 1): name for j, name in enumerate(self.joint_names)},  # q_1 -> joint name
             "joints": joints,
@@ -200,12 +232,13 @@ class SimResult:
     @property
     def columns(self) -> list[str]:
         """CSV header: t, then q_1..q_n, dq_1..dq_n, ... (1-based joint indices)."""
-        return ["t"] + [f"{s}_{j + 1}" for s in SIGNALS for j in range(self.n)]
+        return ["t"] + [f"{s}_{j + 1}" for s in _csv_signals(self) for j in range(self.n)]
 
     @property
     def table(self) -> np.ndarray:
-        """All logged signals as one (steps, 1 + 9 n) array in CSV column order (a new array)."""
-        return np.column_stack([self.t] + [getattr(self, s) for s in SIGNALS])
+        """All logged signals as one (steps, 1 + 9 n) array (more with the optional groups) in CSV
+        column order (a new array)."""
+        return np.column_stack([self.t] + [getattr(self, s) for s in _csv_signals(self)])
 
     def every(self, n: int) -> SimResult:
         """The result at every n-th step, t = 0 and the last step always kept (for files and
@@ -218,7 +251,8 @@ class SimResult:
         if rows[-1] != self.steps - 1:
             rows = np.append(rows, self.steps - 1)
         extra = dict(self.extra, every=int(n) * self.extra.get("every", 1))
-        return replace(self, t=self.t[rows], extra=extra, **{s: getattr(self, s)[rows] for s in SIGNALS})
+        return replace(self, t=self.t[rows], extra=extra,
+                       **{s: getattr(self, s)[rows] for s in SIGNALS + OPTIONAL if getattr(self, s) is not None})
 
     def to_dataframe(self, *, flat: bool = False) -> pandas.DataFrame:
         """Every logged signal as a pandas DataFrame indexed by time t [s].
@@ -232,10 +266,11 @@ class SimResult:
             import pandas as pd
         except ImportError:
             raise MissingDependency("SimResult.to_dataframe needs pandas: pip install 'blf-pin[pandas]'") from None
+        signals = _csv_signals(self)  # with ka, kb, tau_cmd when the run has them
         if flat:
-            columns = pd.Index([f"{s}[{j}]" for s in SIGNALS for j in self.joint_names])
+            columns = pd.Index([f"{s}[{j}]" for s in signals for j in self.joint_names])
         else:
-            columns = pd.MultiIndex.from_product([SIGNALS, self.joint_names], names=["signal", "joint"])
+            columns = pd.MultiIndex.from_product([signals, self.joint_names], names=["signal", "joint"])
         df = pd.DataFrame(self.table[:, 1:], index=pd.Index(self.t, name="t"), columns=columns)
         df.attrs.update(name=self.name, dt=self.dt, status=self.status)
         return df
@@ -260,6 +295,11 @@ def ordinal(n: int) -> str:
 def _max(x: np.ndarray) -> float | None:
     x = x[np.isfinite(x)] if x.size else x
     return float(np.max(x)) if x.size else None
+
+
+def _min(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)] if x.size else x
+    return float(np.min(x)) if x.size else None
 
 
 def _rms(x: np.ndarray) -> float | None:

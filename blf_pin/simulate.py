@@ -75,8 +75,14 @@ def simulate(
     res.center = np.array(controller.bound.center, dtype=float)
     res.X1 = np.array(controller.bound.X1, dtype=float)
     res.effort = np.array([j.effort for j in controller.model.joints], dtype=float)
-    # one compiled call per logged row, or None; not with sensing (its f is at the measured state)
-    fast_log = None if sensing is not None else _fast.logger(res, plant, controller)
+    actuators = controller.actuators  # clipping stage: log tau_cmd too (tau is the applied torque)
+    if actuators is not None:
+        res.effort = actuators.effort.copy()
+        if actuators.clips:
+            res.tau_cmd = np.full_like(res.tau, np.nan)
+    log_cmd, tau_cmd = res.tau_cmd, controller.last.tau_cmd
+    # one compiled call per logged row, or None (tau_cmd logged, or sensing: f at the true state)
+    fast_log = _fast.logger(res, plant, controller) if log_cmd is None and sensing is None else None
     log_q, log_dq, log_qd, log_kq = res.q, res.dq, res.qd, res.kq
     log_e2, log_tau, log_f, log_fhat = res.e2, res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains
@@ -110,6 +116,8 @@ def simulate(
                     log_e2[k] = e2
                     log_tau[k] = tau
                     log_fhat[k] = f_hat
+                    if log_cmd is not None:
+                        log_cmd[k] = tau_cmd
                     log_f[k] = last_f(plant_step(t, tau), tau, q, dq)
                 last = k
                 if measure is not None:
@@ -123,7 +131,8 @@ def simulate(
                     if np.isfinite(ratio).all():
                         jb = int(np.argmax(ratio))
                         breach = ConstraintBreach(t=t, step=k, joint=res.joint_names[jb],
-                                                  e1=float(e1_seen[jb]), k_q=float(kq[jb]))
+                                                  e1=float(e1_seen[jb]), k_q=float(kq[jb]),
+                                                  limit=_crossed(controller, jb))
                         if enforce:
                             raise breach
                         if res.first_breach is None:
@@ -143,6 +152,8 @@ def simulate(
             fast_log.close()  # the result's arrays become contiguous copies of the logged rows
         res.truncate(last + 1)
         np.subtract(res.q, res.qd, out=res.e1)  # e1 = q - x_d, the same operation as in the controller
+        if controller.limits is not None:
+            _log_limits(res, controller)
         for cb_ in callbacks:
             close = getattr(cb_, "close", None)
             if close is not None:
@@ -186,6 +197,24 @@ def _true_u2(controller: Controller, e1: np.ndarray, t: float, k: int) -> float:
             f"(|e1| = {abs(seen[j]):.6g} >= k_q = {kq[j]:.6g} as measured, {abs(e1[j]):.6g} true): the barrier "
             "is not defined there; the sensing noise or delay is too large for this bound", t=t, step=k)
     return u2
+
+
+def _crossed(controller: Controller, j: int) -> tuple[str, float, float] | None:
+    """For asymmetric limits: which limit joint j crossed, its q and the limit [rad]."""
+    if controller.limits is None:
+        return None
+    v = controller.last
+    upper = v.e1[j] > 0.0
+    q = float(v.xd[j] + v.e1[j])
+    return ("upper", q, float(v.xd[j] + v.kq[j])) if upper else ("lower", q, float(v.xd[j] - v.kq[j]))
+
+
+def _log_limits(res: SimResult, controller: Controller) -> None:
+    """ka, kb (both sides of the bound) and the limits on the logged grid (computed once, after the run)."""
+    limits = controller.limits
+    sides = limits.sample_k(res.t, controller.reference.sample(res.t))  # type: ignore[union-attr]
+    lower, upper = limits.sample_limits(res.t)  # type: ignore[union-attr]
+    res.ka, res.kb, res.lower, res.upper = sides.ka, sides.kb, lower.value, upper.value
 
 
 def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:
