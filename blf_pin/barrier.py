@@ -33,10 +33,11 @@ _SERIES = np.stack([-1.0 / (_N * (_N - 1.0)), -(2.0 * _N - 1.0) / (_N * (_N - 1.
 
 
 def _improved_g_dg(u: np.ndarray, x: np.ndarray, xmax: float) -> tuple[np.ndarray, np.ndarray]:
-    """h(u) and h'(u) given x = u^2 and its maximum (series below |u| = 0.3)."""
+    """h(u) and h'(u) given x = u^2 and its maximum (series below |u| = 0.3); any shape
+    ((n,) or (B, n) for B runs at once: elementwise)."""
     if xmax < _SERIES_U * _SERIES_U:
-        s = (x[:, None] ** _POWERS) @ _SERIES
-        return u * x * s[:, 0], x * s[:, 1]
+        s = (x[..., None] ** _POWERS) @ _SERIES
+        return u * x * s[..., 0], x * s[..., 1]
     g = np.empty_like(u)
     dg = np.empty_like(u)
     small = x < _SERIES_U * _SERIES_U
@@ -60,7 +61,13 @@ class BarrierTerms(NamedTuple):
     phi: np.ndarray  # dV/de
     B: np.ndarray  # (dV/dk) / (dV/de) = g(u) [dimensionless]
     dB: np.ndarray  # g'(u) = dB/du
-    u2max: float  # max_j u_j^2: the run breaches the bound when it reaches 1
+    u2max: float  # max_j u_j^2: the run breaches the bound when it reaches 1 (over all runs of a batch)
+
+
+def u2max_per_run(u: np.ndarray) -> np.ndarray:
+    """max_j u_j^2 per run of a batch u (B, n) -> (B,): a run breaches when its entry reaches 1
+    (NaN when its state is not finite)."""
+    return np.max(u * u, axis=-1)
 
 
 class Barrier:

@@ -68,8 +68,9 @@ class BLFController:
     def __init__(self, k1: np.ndarray, K2: np.ndarray, barrier: Barrier | None = None) -> None:
         self.k1 = np.asarray(k1, dtype=float)
         self.K2 = np.asarray(K2, dtype=float)
-        if self.k1.shape != self.K2.shape or self.k1.ndim != 1:
-            raise ValueError(f"k1 {self.k1.shape} and K2 {self.K2.shape} must be vectors of one length")
+        if self.k1.shape != self.K2.shape or self.k1.ndim not in (1, 2):
+            raise ValueError(f"k1 {self.k1.shape} and K2 {self.K2.shape} must be vectors of one length "
+                             "(or (B, n) arrays: one row per run of a batch)")
         self.barrier = barrier if barrier is not None else ImprovedLog()
 
     def virtual(
@@ -151,12 +152,20 @@ class BLFController:
         M0 alpha' is the one product that is not elementwise: for B runs (buffers (B, n), M
         (B, n, n)) it is a batched matmul.
         """
-        tau, w1 = out.tau, out.work1
+        tau = out.tau
         if tau.ndim == 1:
             np.dot(M, out.dalpha, tau)
         else:
             np.matmul(M, out.dalpha[..., None], tau[..., None])
         np.add(nle, tau, tau)
+        return self.torque_from_id_into(out, tau, f_hat)
+
+    def torque_from_id_into(self, out: LawBuffers, id_tau: np.ndarray, f_hat: np.ndarray | None) -> np.ndarray:
+        """out.tau = id_tau - K2 e2 - phi - f_hat (eq. 33) given id_tau = C0 q' + G0 + M0 alpha'
+        (one RNEA(q, q', alpha') per run: the batched path) [N m]; returns out.tau. Elementwise."""
+        tau, w1 = out.tau, out.work1
+        if id_tau is not tau:
+            tau[...] = id_tau
         np.multiply(self.K2, out.e2, w1)
         np.subtract(tau, w1, tau)
         np.subtract(tau, out.phi, tau)

@@ -49,12 +49,22 @@ class NonlinearObserver:
         self._dt = -1.0
 
     def reset(self, terms: Terms, dq0: np.ndarray) -> None:
-        self.delta = -self.kf * (terms.M @ dq0)
-        self._dt = -1.0
+        self.reset_from(terms.M @ dq0)
 
     def estimate(self, terms: Terms, dq: np.ndarray) -> np.ndarray:
-        kf_p = self.kf * (terms.M @ dq)
-        self._w_base = kf_p - terms.nle
+        return self.estimate_from(terms.M @ dq, terms.nle)
+
+    # The observer itself, elementwise given M0 q' [N m s]: shape (n,), or (B, n) for B runs at
+    # once (kf then (n,) or (B, n)); the batched simulator (blf_pin.batch) calls these directly.
+    def reset_from(self, p0: np.ndarray) -> None:
+        """delta(0) = -kf M0(q0) q'0 from p0 = M0(q0) q'0."""
+        self.delta = -self.kf * p0
+        self._dt = -1.0
+
+    def estimate_from(self, p: np.ndarray, nle: np.ndarray) -> np.ndarray:
+        """f_hat = delta + kf M0 q' from p = M0 q' and nle = C0 q' + G0."""
+        kf_p = self.kf * p
+        self._w_base = kf_p - nle
         return self.delta + kf_p
 
     def advance(self, tau: np.ndarray, dt: float) -> None:
