@@ -380,3 +380,49 @@ def load_robot(
         path = Path(urdf)  # type: ignore[arg-type]
     robot = RobotModel.from_urdf(path, package_dirs=dirs, gravity=gravity, lock=locked_joints)
     return robot
+
+
+# ---------------------------------------------------------------------- batches
+class BatchDynamics:
+    """RNEA and ABA of one model at B states at once (pin.ModelPool, rneaInParallel /
+    abaInParallel with OpenMP `threads`): for the batched simulator (blf_pin.batch).
+
+    Arrays are (B, n) row-major, one run per row; Pinocchio sees their transposes, the (n, B)
+    column blocks it takes, without a copy. The pool copies the model (armature, gravity
+    included) when it is made.
+    """
+
+    def __init__(self, robot: RobotModel, threads: int = 1) -> None:
+        if not (isinstance(threads, int) and threads >= 1):
+            raise ModelError(f"BatchDynamics: threads = {threads!r} must be an integer >= 1")
+        self.robot = robot
+        self.n = robot.n
+        self.threads = threads
+        self._pool = pin.ModelPool(robot.model, threads)
+        self._rnea, self._aba = pin.rneaInParallel, pin.abaInParallel
+
+    def rnea_into(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """out[i] = M0(q_i) a_i + C0(q_i, v_i) v_i + G0(q_i) [N m] for every row i; returns out.
+        All (B, n) C-contiguous float arrays."""
+        self._rnea(self.threads, self._pool, q.T, v.T, a.T, out.T)
+        return out
+
+    def aba_into(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """out[i] = M0(q_i)^-1 (tau_i - C0 v_i - G0) [rad/s^2] for every row i; returns out."""
+        self._aba(self.threads, self._pool, q.T, v.T, tau.T, out.T)
+        return out
+
+    def coriolis_times(self, q: np.ndarray, v: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """C0(q_i, v_i) b_i per row by polarisation (DESIGN.md section 8) [N m]:
+
+            C(q, v) b = (RNEA(q, v + b, 0) - RNEA(q, v - b, 0)) / 4
+
+        (the velocity term of RNEA is a symmetric bilinear form c(q; v, w) with C(q, v) w =
+        2 c(q; v, w) in Pinocchio's factorisation, and the gravity term cancels).
+        """
+        B = q.shape[0]
+        Q = np.concatenate([q, q])
+        V = np.concatenate([v + b, v - b])
+        out = np.empty_like(Q)
+        self.rnea_into(Q, V, np.zeros_like(Q), out)
+        return (out[:B] - out[B:]) * 0.25

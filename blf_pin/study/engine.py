@@ -135,6 +135,15 @@ def _save_run(scenario: Scenario, result, base: Base, run_id: int) -> None:
               plots=base.plots, observer=scenario.kf is not None)
 
 
-ENGINES: dict[str, Engine] = {"single": simulate_single}
-# runs per chunk by default (single runs: a few seconds of work, so Ctrl-C loses little)
-CHUNK_SIZE = {"single": 8}
+def simulate_batched(runs: list[tuple[int, Scenario]], base: Base) -> Iterator[tuple[int, dict[str, Any]]]:
+    """The batched engine (blf_pin.study.batched): the chunk's runs in one batch (blf_pin.batch),
+    falling back to `single` for --save-runs and the scenarios the batch does not support."""
+    from .batched import simulate_batched as batched
+
+    return batched(runs, base)
+
+
+ENGINES: dict[str, Engine] = {"single": simulate_single, "batched": simulate_batched}
+# runs per chunk by default (single runs: a few seconds of work, so Ctrl-C loses little;
+# batched: large enough that the per-step numpy and Pinocchio call overheads are spread thin)
+CHUNK_SIZE = {"single": 8, "batched": 256}
