@@ -80,6 +80,10 @@ class JointSummary:
     t_within_5pct_kq0: float | None
     t_within_5pct_e1_0: float | None
     bound_held: bool
+    # the rms values of blf_pin.compare.summarize, whose `all` row the table shows: over every
+    # logged step, non-finite ones included (nan then), where SimResult.metrics skips those
+    rms_e1_after_transient_all: float | None = None
+    rms_e2_all: float | None = None
 
 
 @dataclass
@@ -153,8 +157,9 @@ def simulate_batch(scenarios: Sequence[Scenario], *, transient: float = 5.0, thr
     from .model import BatchDynamics
 
     s0 = scenarios[0]
+    dyn = BatchDynamics(s0.robot, threads), BatchDynamics(s0.robot, threads, gravity=False)
     with np.errstate(all="ignore"):
-        return _Batch(scenarios, BatchDynamics(s0.robot, threads), transient, barrier or s0.barrier).run()
+        return _Batch(scenarios, dyn, transient, barrier or s0.barrier).run()
 
 
 class _Batch:
@@ -167,7 +172,7 @@ class _Batch:
         self.dt = s0.dt
         self.steps = int(round(s0.duration / s0.dt))
         self.transient = transient
-        self.dyn = dyn
+        self.dyn, self.dyn0 = dyn  # with gravity, without (for M0 x and C0 b, no G0 to cancel)
         self.joint_names = s0.joint_names
         self.effort = np.array([j.effort for j in self.robot.joints], dtype=float)
         self.law = BLFController(np.array([s.k1 for s in scenarios]), np.array([s.K2 for s in scenarios]),
@@ -190,23 +195,27 @@ class _Batch:
         n = self.n
         self.buf = LawBuffers.full((Ba, n))
         a, b = self.dist[0] is not None, self.dist[1] is not None
-        # the controller's RNEA columns: nle, C0 q' + G0 + M0 alpha', [+ M0 q'], [+ M0 a], [q' +- b]
-        self.cols = ["nle", "id"] + (["p"] if self.observer is not None else []) + (["a"] if a else []) \
-            + (["bp", "bm"] if b else [])
-        m = len(self.cols)
-        self.Q = np.empty((m, Ba, n))
-        self.V = np.empty((m, Ba, n))
-        self.A = np.zeros((m, Ba, n))
-        self.R = np.empty((m, Ba, n))
+        # the step's RNEA columns: with gravity C0 q' + G0 and C0 q' + G0 + M0 alpha' (eq. 33);
+        # without, M0 q' (observer), M0 a (f) and RNEA(q, q' +- b, 0) (C0 b by polarisation)
+        self.Q = np.empty((2, Ba, n))
+        self.V = np.empty((2, Ba, n))
+        self.A = np.zeros((2, Ba, n))
+        self.R = np.empty((2, Ba, n))
+        self.cols = (["p"] if self.observer is not None else []) + (["a"] if a else []) + (["bp", "bm"] if b else [])
+        m = max(1, len(self.cols))
+        self.Q0 = np.empty((m, Ba, n))
+        self.V0 = np.zeros((m, Ba, n))
+        self.A0 = np.zeros((m, Ba, n))
+        self.R0 = np.empty((m, Ba, n))
         self.Qs = np.empty((2, Ba, n))  # stages 2-4: polarisation columns
         self.Vs = np.empty((2, Ba, n))
         self.Zs = np.zeros((2, Ba, n))
         self.Rs = np.empty((2, Ba, n))
         self.ddq = np.empty((Ba, n))
 
-    def _rnea(self, Q, V, A, R) -> None:
+    def _rnea(self, Q, V, A, R, dyn=None) -> None:
         m, Ba, n = Q.shape
-        self.dyn.rnea_into(Q.reshape(m * Ba, n), V.reshape(m * Ba, n), A.reshape(m * Ba, n), R.reshape(m * Ba, n))
+        (dyn or self.dyn).rnea_into(Q.reshape(m * Ba, n), V.reshape(m * Ba, n), A.reshape(m * Ba, n), R.reshape(m * Ba, n))
 
     def _cb(self, q: np.ndarray, v: np.ndarray, b: np.ndarray) -> np.ndarray:
         Qs, Vs = self.Qs, self.Vs
@@ -214,7 +223,7 @@ class _Batch:
         Qs[1] = q
         np.add(v, b, Vs[0])
         np.subtract(v, b, Vs[1])
-        self._rnea(Qs, Vs, self.Zs, self.Rs)
+        self._rnea(Qs, Vs, self.Zs, self.Rs, self.dyn0)
         return (self.Rs[0] - self.Rs[1]) * 0.25
 
     def _take(self, keep: np.ndarray) -> None:
@@ -241,13 +250,9 @@ class _Batch:
         dyn, law, obs = self.dyn, self.law, self.observer
         # reset: the observer's delta(0) from M0(q0) q'0
         if obs is not None:
-            Q, V, A, R = (np.empty((2, self.B, n)) for _ in range(4))
-            Q[:] = self.q
-            V[:] = self.dq
-            A[0] = 0.0
-            A[1] = self.dq
-            self._rnea(Q, V, A, R)
-            obs.reset_from(R[1] - R[0])
+            p0 = np.empty_like(self.q)
+            self.dyn0.rnea_into(self.q, np.zeros_like(self.q), self.dq, p0)  # M0(q0) q'0
+            obs.reset_from(p0)
         self._init_acc()
         col = {c: i for i, c in enumerate(self.cols)}
         weights = (dt / 6.0, 2.0 * (dt / 6.0), 2.0 * (dt / 6.0), dt / 6.0)  # as PinocchioPlant
@@ -267,36 +272,41 @@ class _Batch:
             rows = rows_next if rows_next is not None else [None if s is None else s.at(t)[0] for s in self.dist]
             rows_half = [None if s is None else s.at(t + half)[0] for s in self.dist]
             rows_next = [None if s is None else s.at(t + dt)[0] for s in self.dist]
-            # one RNEA call: the law's terms, the observer's M0 q', f's M0 a and C0 b
+            # two RNEA calls: the law's terms; the observer's M0 q', f's M0 a and C0 b
             Q, V, A, R = self.Q, self.V, self.A, self.R
             Q[:] = q
             V[:] = dq
-            A[col["id"]] = buf.dalpha
-            if obs is not None:
-                A[col["p"]] = dq
-            a0, b0, d0 = rows
-            if dist_a is not None:
-                A[col["a"]] = a0
-            if dist_b is not None:
-                np.add(dq, b0, V[col["bp"]])
-                np.subtract(dq, b0, V[col["bm"]])
+            A[1] = buf.dalpha
             self._rnea(Q, V, A, R)
             nle = R[0]
+            a0, b0, d0 = rows
+            R0 = self.R0
+            if self.cols:
+                Q0, V0, A0 = self.Q0, self.V0, self.A0
+                Q0[:] = q
+                if obs is not None:
+                    A0[col["p"]] = dq
+                if dist_a is not None:
+                    A0[col["a"]] = a0
+                if dist_b is not None:
+                    np.add(dq, b0, V0[col["bp"]])
+                    np.subtract(dq, b0, V0[col["bm"]])
+                self._rnea(Q0, V0, A0, R0, self.dyn0)
             f_hat = None
             if obs is not None:
-                f_hat = obs.estimate_from(R[col["p"]] - nle, nle)
+                f_hat = obs.estimate_from(R0[col["p"]], nle)
             tau = law.torque_from_id_into(buf, R[1], f_hat)
             if obs is not None:
                 obs.advance(tau, dt)
             # the plant: RK4 with ABA, f = M a + C b + d at every stage
             u0 = tau
             if dist_b is not None:
-                u0 = u0 + (R[col["bp"]] - R[col["bm"]]) * 0.25
+                u0 = u0 + (R0[col["bp"]] - R0[col["bm"]]) * 0.25
             if dist_d is not None:
                 u0 = u0 + d0
             f = u0 - tau
             if dist_a is not None:
-                f = f + (R[col["a"]] - nle)
+                f = f + R0[col["a"]]
             ddq = dyn.aba_into(q, dq, u0, self.ddq)
             if dist_a is not None:
                 ddq = ddq + a0
@@ -378,17 +388,17 @@ class _Batch:
             e1, kq, e2, tau, fd = p[:5]
             kp = self._pending_k
             a = np.abs(e1)
-            np.maximum(self.max_abs_e1, a, self.max_abs_e1)
-            np.maximum(self.max_ratio, a / kq, self.max_ratio)
+            np.maximum(self.max_abs_e1, a, out=self.max_abs_e1)
+            np.maximum(self.max_ratio, a / kq, out=self.max_ratio)
             self.sum_e1 += e1 * e1
             self.sum_e2 += e2 * e2
-            np.maximum(self.max_abs_tau, np.abs(tau), self.max_abs_tau)
+            np.maximum(self.max_abs_tau, np.abs(tau), out=self.max_abs_tau)
             self.sum_tau2 += tau * tau
             if kp * self.dt >= self.transient:
                 self.sum_e1_after += e1 * e1
                 self.sum_fd_after += fd * fd
                 self._count_after += 1
-            np.minimum(self.min_margin, kq - a, self.min_margin)
+            np.minimum(self.min_margin, kq - a, out=self.min_margin)
             self.held &= a < kq
             np.putmask(self.out_kq, ~(a <= self.thr_kq), kp)
             np.putmask(self.out_e0, ~(a <= self.thr_e0), kp)
@@ -447,6 +457,7 @@ class _Batch:
                 self.sum_fd_after[i, j]
             c_e1 = c_e2 = count
             c_a = c_fd = count_after
+            raw_e1a, raw_e2, raw_a = s_e1a, s_e2, count_after  # unfiltered (compare.summarize)
             s_tau2 = self.sum_tau2[i, j]
             mn = self.min_margin[i, j]
             held = bool(self.held[i, j])
@@ -455,6 +466,10 @@ class _Batch:
                 e1, kq, e2, tau, fd = (x[j] for x in r[:5])  # numpy scalars: IEEE division
                 a = abs(e1)
                 after = kk * dt >= self.transient
+                raw_e2 += e2 * e2
+                if after:
+                    raw_e1a += e1 * e1
+                    raw_a += 1
                 if math.isfinite(a):
                     mx_e1 = max(mx_e1, a)
                     s_e1 += e1 * e1
@@ -509,6 +524,8 @@ class _Batch:
                 t_within_5pct_kq0=settle(o_kq) if completed and math.isfinite(kq0) else None,
                 t_within_5pct_e1_0=settle(o_e0) if completed and e0 > 0 else None,
                 bound_held=held,
+                rms_e1_after_transient_all=float(np.sqrt(raw_e1a / raw_a)) if raw_a else None,
+                rms_e2_all=float(np.sqrt(raw_e2 / steps)),
             ))
         satisfied = breach is None and all(js.bound_held for js in joints)
         run = int(self.ids[i])

@@ -389,16 +389,21 @@ class BatchDynamics:
 
     Arrays are (B, n) row-major, one run per row; Pinocchio sees their transposes, the (n, B)
     column blocks it takes, without a copy. The pool copies the model (armature, gravity
-    included) when it is made.
+    included) when it is made; `gravity=False` makes it of a copy without gravity, where
+    RNEA(q, 0, x) = M0(q) x and RNEA(q, v, 0) = C0(q, v) v exactly (no G0 to cancel).
     """
 
-    def __init__(self, robot: RobotModel, threads: int = 1) -> None:
+    def __init__(self, robot: RobotModel, threads: int = 1, gravity: bool = True) -> None:
         if not (isinstance(threads, int) and threads >= 1):
             raise ModelError(f"BatchDynamics: threads = {threads!r} must be an integer >= 1")
         self.robot = robot
         self.n = robot.n
         self.threads = threads
-        self._pool = pin.ModelPool(robot.model, threads)
+        model = robot.model
+        if not gravity:
+            model = pin.Model(model)
+            model.gravity.linear = np.zeros(3)
+        self._pool = pin.ModelPool(model, threads)
         self._rnea, self._aba = pin.rneaInParallel, pin.abaInParallel
 
     def rnea_into(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -418,7 +423,8 @@ class BatchDynamics:
             C(q, v) b = (RNEA(q, v + b, 0) - RNEA(q, v - b, 0)) / 4
 
         (the velocity term of RNEA is a symmetric bilinear form c(q; v, w) with C(q, v) w =
-        2 c(q; v, w) in Pinocchio's factorisation, and the gravity term cancels).
+        c(q; v, w) in Pinocchio's factorisation, and the gravity term cancels). Its rounding
+        error is ~1e-16 (|v| + |b|)^2 / |v| |b| relative: fine unless |v| and |b| are far apart.
         """
         B = q.shape[0]
         Q = np.concatenate([q, q])

@@ -70,7 +70,7 @@ def summary_row(m: RunSummary, scenario: Scenario) -> dict[str, Any]:
         "breach_t": None if b is None else b["t"], "breach_joint": None if b is None else b["joint"],
         "breach_by": None if b is None else abs(b["e1"]) - b["k_q"],
         "min_margin": agg("min_margin", "min"), "max_e1_over_kq": agg("max_e1_over_kq", "max"),
-        "rms_e1_after_transient": agg("rms_e1_after_transient", "rms"), "rms_e2": agg("rms_e2", "rms"),
+        "rms_e1_after_transient": agg("rms_e1_after_transient_all", "rms"), "rms_e2": agg("rms_e2_all", "rms"),
         "max_abs_tau": agg("max_abs_tau", "max"), "tau_squared_integral": agg("tau_squared_integral", "sum"),
         "t_within_5pct_kq0": agg("t_within_5pct_kq0", "max"), "t_within_5pct_e1_0": agg("t_within_5pct_e1_0", "max"),
         "completed": m.completed, "stopped_at": m.stopped_at, "failure": m.failure,

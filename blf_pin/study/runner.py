@@ -96,8 +96,12 @@ def as_sweep(source: str | Path | Mapping[str, Any] | Sweep, base_dir: str | Pat
 
 def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None = None, dask: str | None = None,
               resume: bool = False, save_runs: bool = False, plots: bool = True, progress: bool | None = None,
-              chunk_size: int | None = None, engine: str = "single") -> Outcome:
-    """Execute the runs of `sweep` not yet in out/sweep.csv; see the module docstring for the files."""
+              chunk_size: int | None = None, engine: str | None = None) -> Outcome:
+    """Execute the runs of `sweep` not yet in out/sweep.csv; see the module docstring for the files.
+
+    `engine`: "batched" by default (blf_pin.batch; it runs what it does not support one by one),
+    "single" with save_runs (each run's files need its trajectory) or when asked."""
+    engine = engine or ("single" if save_runs else "batched")
     if engine not in ENGINES:
         raise ScenarioError(f"unknown engine {engine!r}; known: {', '.join(ENGINES)}", key="engine")
     header = columns(sweep.columns, len(sweep.joint_names))
