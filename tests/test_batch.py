@@ -58,8 +58,8 @@ def _same_rows(single: dict, batched: dict) -> None:
         if column == "wall_time_s":
             continue
         b = batched[column]
-        if isinstance(a, float) and not isinstance(a, bool):
-            assert isinstance(b, float), (column, a, b)
+        assert type(a) is type(b), (column, a, b)  # plain floats: the table writes them with repr
+        if isinstance(a, float):
             if math.isnan(a):
                 assert math.isnan(b), column
             else:

@@ -58,17 +58,22 @@ def _without_wall_time(rows):
 
 def _equal_tables(a, b, *, pandas=False):
     """Same rows, cell by cell (nan equal to nan); wall time is the only column allowed to differ.
-    With `pandas`, b is a DataFrame's records, where a missing value (None) is nan."""
+    With `pandas`, b is a DataFrame's records, where a missing value (None) is nan. Floats to
+    1e-12 relative: the batched engine's numpy calls (SIMD sin/exp, BLAS) may round the last bit
+    differently when a run shares its batch with other runs (chunks of another size)."""
     assert len(a) == len(b)
 
     def nan(x):
         return isinstance(x, float) and math.isnan(x) or (pandas and x is None)
 
+    def close(x, y):
+        return isinstance(x, float) and isinstance(y, float) and abs(x - y) <= 1e-12 * abs(x)
+
     for ra, rb in zip(_without_wall_time(a), _without_wall_time(b)):
         assert ra.keys() == rb.keys()
         for k in ra:
             x, y = ra[k], rb[k]
-            assert x == y or (nan(x) and nan(y)), (ra["run"], k, x, y)
+            assert x == y or (nan(x) and nan(y)) or close(x, y), (ra["run"], k, x, y)
 
 
 # ====================================================================== expansion
@@ -189,11 +194,18 @@ def test_rows_equal_single_blf_pin_runs_of_the_resolved_scenarios(tmp_path, caps
         assert r["completed"] == m["completed"]
         assert r["breach_t"] == (m["breach"] and m["breach"]["t"])
         assert r["breach_joint"] == (m["breach"] and m["breach"]["joint"])
+        if r["failure"]:
+            # the batched engine (the default) sums in another order; this run's last steps grow to
+            # |e1| ~ 1e263, where two orderings of the same sums differ in the leading digits. Its
+            # step, failure and breach are compared above; tests/test_batch.py compares a run that
+            # stops being finite deterministically to 1e-9.
+            continue
         for j, joint in enumerate(m["joints"]):
             for key in ("max_abs_e1", "max_e1_over_kq", "rms_e1", "rms_e1_after_transient", "rms_e2", "max_abs_tau",
                         "tau_squared_integral", "rms_f_minus_fhat_after_transient"):
-                # the same computation on the same resolved scenario; the CSV keeps repr() (round-trip
-                # exact): equal to the last bit, 1e-12 only to read metrics.json's JSON floats safely
+                # the same resolved scenario through the batched engine (blf_pin.batch): sums in
+                # another order and C0 b by RNEA polarisation, 1e-9 (~1e-13 measured); the CSV keeps
+                # repr() (round-trip exact)
                 expected = joint[key]
                 got = r[f"{key}_{j + 1}"]
                 if expected is None:  # none (t < transient), or nan: metrics.json writes both as null
@@ -201,7 +213,7 @@ def test_rows_equal_single_blf_pin_runs_of_the_resolved_scenarios(tmp_path, caps
                 elif isinstance(expected, str):  # metrics.json writes inf as "inf"
                     assert got == float(expected), (r["run"], key)
                 else:
-                    assert got == pytest.approx(expected, rel=1e-12, abs=0.0), (r["run"], key)
+                    assert got == pytest.approx(expected, rel=1e-9, abs=1e-300), (r["run"], key)
 
 
 def test_the_python_api_returns_the_table_of_sweep_csv(tmp_path):

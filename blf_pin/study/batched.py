@@ -13,6 +13,8 @@ import os
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from ..batch import RunSummary, batch_key, simulate_batch, unsupported
 from .table import JOINT_METRICS
 
@@ -79,6 +81,8 @@ def summary_row(m: RunSummary, scenario: Scenario) -> dict[str, Any]:
     for j, joint in enumerate(joints):
         for name in JOINT_METRICS:
             value = getattr(joint, name)
-            row[f"{name}_{j + 1}"] = float(value) if isinstance(value, float) else value
+            row[f"{name}_{j + 1}"] = value
     row["wall_time_s"] = m.wall_time_s
-    return row
+    # plain Python values, as metric_row's (the table writes floats with repr)
+    return {k: float(v) if isinstance(v, np.floating) else bool(v) if isinstance(v, np.bool_) else v
+            for k, v in row.items()}
