@@ -175,7 +175,7 @@ class _Batch:
         self.dyn, self.dyn0 = dyn  # with gravity, without (for M0 x and C0 b, no G0 to cancel)
         self.joint_names = s0.joint_names
         self.effort = np.array([j.effort for j in self.robot.joints], dtype=float)
-        self.law = BLFController(np.array([s.k1 for s in scenarios]), np.array([s.K2 for s in scenarios]),
+        self.law = BLFController.for_batch(np.array([s.k1 for s in scenarios]), np.array([s.K2 for s in scenarios]),
                                  make_barrier(barrier))
         self.enforce = self.law.barrier.constrains
         self.observer = None if s0.kf is None else NonlinearObserver(np.array([s.kf for s in scenarios]))
