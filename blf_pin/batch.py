@@ -178,7 +178,7 @@ class _Batch:
         self.law = BLFController.for_batch(np.array([s.k1 for s in scenarios]), np.array([s.K2 for s in scenarios]),
                                  make_barrier(barrier))
         self.enforce = self.law.barrier.constrains
-        self.observer = None if s0.kf is None else NonlinearObserver(np.array([s.kf for s in scenarios]))
+        self.observer = None if s0.kf is None else NonlinearObserver.for_batch(np.array([s.kf for s in scenarios]))
         n = self.n
         self.ref = _Signal([s.reference for s in scenarios], n)
         self.bound = _Signal([s.bound.k_c for s in scenarios], n, minus=np.array([s.bound.X1 for s in scenarios]))

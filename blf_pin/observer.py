@@ -50,6 +50,16 @@ class NonlinearObserver:
         self._w_base = np.zeros_like(self.kf)  # kf M0 q' - C0 q' - G0 at the last estimate
         self._dt = -1.0
 
+    @classmethod
+    def for_batch(cls, kf: np.ndarray) -> NonlinearObserver:
+        """B observers at once (blf_pin.batch): kf of shape (B, n), each row checked as one's."""
+        kf = np.array(kf, dtype=float, ndmin=2)
+        obs = cls(kf[0])
+        for row in kf[1:]:
+            _check_kf(row, "NonlinearObserver.kf")
+        obs.kf, obs.delta, obs._w_base = kf, np.zeros_like(kf), np.zeros_like(kf)
+        return obs
+
     def reset(self, terms: Terms, dq0: np.ndarray) -> None:
         self.reset_from(terms.M @ dq0)
 
