@@ -110,10 +110,8 @@ def memory_child(runs: int) -> dict:
     outcome = run_sweep(sw, jobs=1, progress=False)
     wall = time.perf_counter() - t0
     current, peak = tracemalloc.get_traced_memory()
-    rows = outcome.rows
     del outcome
-    table = current - tracemalloc.get_traced_memory()[0]  # what the rows (and the outcome) held
-    del rows
+    table = current - tracemalloc.get_traced_memory()[0]  # what the outcome (its rows) held
     return {"runs": runs, "wall_s": wall, "peak_MB": peak / 1e6, "table_MB": table / 1e6,
             "working_MB": (peak - table) / 1e6}
 

@@ -59,8 +59,11 @@ def unsupported(scenario: Scenario) -> str | None:
 
 
 def batch_key(scenario: Scenario) -> tuple:
-    """Scenarios with equal keys can share a batch."""
-    return (id(scenario.robot), scenario.dt, scenario.duration, scenario.barrier, scenario.kf is None)
+    """Scenarios with equal keys can share a batch: the same robot model (its URDF text, locked
+    joints, gravity, armature), dt, duration, barrier, observer on or off."""
+    r = scenario.robot
+    robot = (r.source, r.urdf_xml, tuple(sorted(r.locked.items())), tuple(r.gravity), tuple(r.armature))
+    return (robot, scenario.dt, scenario.duration, scenario.barrier, scenario.kf is None)
 
 
 @dataclass
@@ -341,6 +344,7 @@ class _Batch:
                     keep = ~ended
                     self._commit(k, row)  # the ended runs' rows were summed in _finish
                     self._pending = tuple(r[keep] for r in row)
+                    rows_next = [r if r is None or len(r) == 1 else r[keep] for r in rows_next]
                     self._take(keep)
                     if not len(self.ids):
                         break

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from blf_pin.batch import simulate_batch, unsupported
+from blf_pin.batch import batch_key, simulate_batch, unsupported
 from blf_pin.exceptions import BlfWarning
 from blf_pin.model import BatchDynamics, load_robot
 from blf_pin.scenario import load_scenario
@@ -89,6 +89,7 @@ def _runs(scenario, overrides, barrier=None):
 
 
 def _compare(runs, transient=0.5):
+    assert len({batch_key(s) for _, s in runs}) == 1  # one batch: runs end while the others go on
     base = Base(data={}, base_dir=".", file="t", transient=transient)
     single = dict(simulate_single(runs, base))
     batched = dict(simulate_batched(runs, base))
