@@ -11,8 +11,12 @@ blf_pin.plant.PinocchioPlant), on (B, n) arrays:
 - the law: the same `BLFController.virtual_into` / `torque_from_id_into` with k1, K2 (B, n),
   where C0 q' + G0 + M0 alpha' is one RNEA per run; the observer: the same
   `NonlinearObserver.reset_from / estimate_from / advance` with M0 q' = RNEA(q, q', q') - nle;
-- the plant: RK4 with Pinocchio's ABA for all runs per stage (blf_pin.model.BatchDynamics),
-  C0(q, q') b(t) by RNEA polarisation, every Pinocchio call of a stage in one parallel call.
+- the plant: RK4 with Pinocchio's ABA for all runs per stage (blf_pin.model.BatchDynamics).
+  C0(q, q') b(t) = c(q'; b) with c the symmetric bilinear velocity term of RNEA: at the start
+  of the step by polarisation, (RNEA(q, q' + b, 0) - RNEA(q, q' - b, 0)) / 4 (it is also the
+  logged f), and at the other RK4 stages folded into ABA: c(v, v) - c(v, b) = c(w, w) -
+  c(b/2, b/2) with w = v - b/2, so q'' = a + ABA(q, w, tau + d + c(b/2, b/2)), one gravity-free
+  RNEA per stage instead of two.
 
 No trajectory is kept: each run's metrics (those of SimResult.metrics and compare.summarize)
 are accumulated as it goes, one step behind (a step's row is added once the next step showed
@@ -220,14 +224,13 @@ class _Batch:
         m, Ba, n = Q.shape
         (dyn or self.dyn).rnea_into(Q.reshape(m * Ba, n), V.reshape(m * Ba, n), A.reshape(m * Ba, n), R.reshape(m * Ba, n))
 
-    def _cb(self, q: np.ndarray, v: np.ndarray, b: np.ndarray) -> np.ndarray:
-        Qs, Vs = self.Qs, self.Vs
+    def _cbb(self, q: np.ndarray, hb: np.ndarray) -> np.ndarray:
+        """c(q; hb, hb) = C0(q, hb) hb = RNEA(q, hb, 0) without gravity, per row [N m]."""
+        Qs, Vs = self.Qs[:1], self.Vs[:1]
         Qs[0] = q
-        Qs[1] = q
-        np.add(v, b, Vs[0])
-        np.subtract(v, b, Vs[1])
-        self._rnea(Qs, Vs, self.Zs, self.Rs, self.dyn0)
-        return (self.Rs[0] - self.Rs[1]) * 0.25
+        Vs[0] = hb
+        self._rnea(Qs, Vs, self.Zs[:1], self.Rs[:1], self.dyn0)
+        return self.Rs[0].copy()
 
     def _take(self, keep: np.ndarray) -> None:
         """Keep the batch rows `keep` (the others stopped)."""
@@ -318,12 +321,12 @@ class _Batch:
                 qs = q + h * Kq[-1]
                 vs = dq + h * Kv[-1]
                 ra, rb, rd = rows_half if j == 1 else rows_next
-                u = tau
-                if rb is not None:
-                    u = u + self._cb(qs, vs, rb)
+                u, w = tau, vs
+                if rb is not None:  # C(q, v) b = c(v, b): M q'' + c(w, w) + G = tau + c(b/2, b/2), w = v - b/2
+                    u, w = u + self._cbb(qs, 0.5 * rb), vs - 0.5 * rb
                 if rd is not None:
                     u = u + rd
-                acc = dyn.aba_into(qs, vs, u, np.empty_like(qs))
+                acc = dyn.aba_into(qs, w, u, np.empty_like(qs))
                 if ra is not None:
                     acc += ra
                 Kq.append(vs)
