@@ -12,7 +12,7 @@ panda_tracking, each measured N times in this one process, medians printed:
 - batched, 2 threads: the same with abaInParallel / rneaInParallel on 2 OpenMP threads;
 - batched, 2 processes: two processes each simulating B runs at once (what `--jobs 2` does).
 
---memory runs a sweep of short runs (0.01 s, 11 steps each) per size in a fresh process, on
+--memory runs a sweep of short runs (0.002 s, 3 steps each: the cost is the per-run validation) per size in a fresh process, on
 this process (jobs = 1), and prints the peak traced memory minus the memory its table holds
 at the end: the sweep's working memory, which must not grow with the number of runs.
 Machines are shared and noisy: compare medians and ratios from one run.
@@ -42,8 +42,9 @@ CASES = {"paper_case2": 2.0, "panda_tracking": 1.0}  # scenario -> simulated sec
 def scenarios(name: str, duration: float, count: int) -> list:
     from blf_pin.exceptions import BlfWarning
     from blf_pin.scenario import load_scenario
+    from blf_pin.study.robots import reuse_robots
 
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), reuse_robots():  # one robot model for all (the Panda's is ~50 MB)
         warnings.simplefilter("ignore", BlfWarning)
         s = load_scenario(ROOT / "scenarios" / f"{name}.yaml", {"duration": duration})
         rng = np.random.default_rng(1)
@@ -103,7 +104,7 @@ def memory_child(runs: int) -> dict:
     spec = {"version": 1, "name": f"memory_{runs}", "scenario": str(ROOT / "scenarios" / "paper_case2.yaml"),
             "samples": runs, "seed": 1,
             "vary": {"initial.q": {"uniform": {"low": [-0.1, 0.0], "high": [-0.06, 0.06]}},
-                     "duration": {"grid": [0.01]}}}
+                     "duration": {"grid": [0.002]}}}
     sw = sweep_from_dict(spec, base_dir=ROOT)
     tracemalloc.start()
     t0 = time.perf_counter()
@@ -117,7 +118,7 @@ def memory_child(runs: int) -> dict:
 
 
 def memory(args) -> None:
-    print("# bench_sweep --memory: tracemalloc peak of run_sweep (jobs = 1, 0.01 s runs) minus its table")
+    print("# bench_sweep --memory: tracemalloc peak of run_sweep (jobs = 1, 0.002 s runs) minus its table")
     for runs in (int(r) for r in args.runs.split(",")):
         out = subprocess.run([sys.executable, __file__, "--memory-child", str(runs)], capture_output=True,
                              text=True, check=True).stdout
