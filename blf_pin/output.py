@@ -77,11 +77,18 @@ def _atomic(path: Path, *, newline: str | None = None) -> Iterator[IO[str]]:
 
 def write_csv(result: SimResult, path: Path) -> None:
     """trajectory.csv: header, then one row per control step (t = 0 included), SI units."""
-    columns = result.columns() if callable(result.columns) else result.columns
-    table = result.table() if callable(result.table) else result.table
     with _atomic(path, newline="") as fh, np.errstate(all="ignore"):
-        fh.write(",".join(columns) + "\n")
-        np.savetxt(fh, table, delimiter=",", fmt="%.12g")
+        fh.write(",".join(result.columns) + "\n")
+        np.savetxt(fh, result.table, delimiter=",", fmt="%.12g")
+
+
+def log_rows(result: SimResult, log_every: int, metrics: dict[str, Any] | None = None) -> SimResult:
+    """The rows of `result` the files keep (every `log_every`-th step); records it in `metrics`."""
+    rows = result.every(log_every)
+    if metrics is not None:
+        metrics["log_every"] = log_every
+        metrics["csv_rows"] = rows.steps
+    return rows
 
 
 def _jsonable(x: Any) -> Any:
@@ -321,13 +328,14 @@ class Staging:
 
 
 # ====================================================================== a run's files
-def write_run_data(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, folder: Path) -> list[Path]:
-    """trajectory.csv, metrics.json and scenario.yaml into `folder`; Ctrl-C waits until all three
-    are written. Returns their paths."""
+def write_run_data(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, folder: Path, *,
+                   log_every: int = 1) -> list[Path]:
+    """trajectory.csv (every `log_every`-th step, see log_rows), metrics.json and scenario.yaml
+    into `folder`; Ctrl-C waits until all three are written. Returns their paths."""
     folder = Path(folder)
     paths = [folder / "trajectory.csv", folder / "metrics.json", folder / "scenario.yaml"]
     with deferred():
-        write_csv(result, paths[0])
+        write_csv(log_rows(result, log_every, metrics), paths[0])
         write_json(metrics, paths[1])
         write_text(resolved_yaml, paths[2])
     return paths
@@ -365,12 +373,16 @@ def write_run_figures(result: SimResult, folder: Path, *, observer: bool = False
 
 
 def write_run(result: SimResult, metrics: dict[str, Any], resolved_yaml: str, out: Path, *,
-              plots: bool = False, observer: bool = False, option: str = "--out") -> list[Path]:
+              plots: bool = False, observer: bool = False, option: str = "--out", log_every: int = 1) -> list[Path]:
     """Write the run's files as one set replacing the folder `out` (see `Staging`): the data
-    files and, with `plots`, the figures. Returns the paths written (in `out`)."""
+    files and, with `plots`, the figures. Returns the paths written (in `out`).
+
+    log_every = N keeps every N-th step in trajectory.csv (t = 0 and the last step always);
+    the metrics, computed by the caller from every step, and the figures are not decimated.
+    """
     out = Path(out)
     with Staging(out, option=option) as stage:
-        written = write_run_data(result, metrics, resolved_yaml, stage.path)
+        written = write_run_data(result, metrics, resolved_yaml, stage.path, log_every=log_every)
         stage.complete = True
         if plots:
             written += write_run_figures(result, stage.path, observer=observer)

@@ -110,6 +110,44 @@ class Disturbance:
                 object.__setattr__(self, name, None)
 
 
+# ---------------------------------------------------------------------- checks
+_FIELDS = ("offset", "amplitude", "frequency", "phase")
+
+
+def _check_sinusoid(s: Sinusoid) -> None:
+    """Every field a scalar or a vector of one length n; amplitude, frequency and phase finite,
+    offset not NaN (it may be infinite: unconstrained). Stores read-only float vectors."""
+    arrays = []
+    for name in _FIELDS:
+        value = getattr(s, name)
+        try:
+            if value is None or isinstance(value, (str, bytes, dict)):
+                raise TypeError
+            arrays.append(np.atleast_1d(np.asarray(value, dtype=float)))
+        except (TypeError, ValueError):
+            raise InputTypeError(f"expected numbers, got {show(value)}", key=f"Sinusoid.{name}") from None
+    n = max(a.size for a in arrays)
+    for name, a in zip(_FIELDS, arrays):
+        if a.size not in (1, n) or a.ndim != 1:
+            raise ScenarioError(f"has shape {a.shape}, expected ({n},) or a scalar", key=f"Sinusoid.{name}")
+        bad = np.isnan(a) if name == "offset" else ~np.isfinite(a)
+        if bad.any():
+            need = "not NaN" if name == "offset" else "finite"
+            raise ScenarioError(f"must be {need}, got {float(a[int(np.argmax(bad))])!r}", key=f"Sinusoid.{name}")
+        a = np.broadcast_to(a, (n,)).copy()
+        a.setflags(write=False)
+        object.__setattr__(s, name, a)
+
+
+def _check_bound(b: Bound) -> None:
+    """k_c a Sinusoid; X1 (>= 0) and center finite, a scalar or one per joint of k_c."""
+    if not isinstance(b.k_c, Sinusoid):
+        raise InputTypeError(f"expected a Sinusoid, got {type(b.k_c).__name__}", key="Bound.k_c")
+    n = b.k_c.n
+    object.__setattr__(b, "X1", per_joint(b.X1, "Bound.X1", n=n, positive=False, nonnegative=True, scalar_ok=True))
+    object.__setattr__(b, "center", per_joint(b.center, "Bound.center", n=n, positive=False, scalar_ok=True))
+
+
 # Rows are tabulated a chunk of steps at a time (memory bounded on long runs): the first chunk
 # has _FIRST_CHUNK steps, each next one as many as came before (doubling), at most _CHUNK.
 _FIRST_CHUNK = 1 << 10
@@ -168,40 +206,3 @@ class SignalTable:
             return rows[:steps]
         s = self._s
         return [tuple(rows[s * i:s * i + s + 1]) for i in range(steps)]
-
-# ---------------------------------------------------------------------- checks
-_FIELDS = ("offset", "amplitude", "frequency", "phase")
-
-
-def _check_sinusoid(s: Sinusoid) -> None:
-    """Every field a scalar or a vector of one length n; amplitude, frequency and phase finite,
-    offset not NaN (it may be infinite: unconstrained). Stores read-only float vectors."""
-    arrays = []
-    for name in _FIELDS:
-        value = getattr(s, name)
-        try:
-            if value is None or isinstance(value, (str, bytes, dict)):
-                raise TypeError
-            arrays.append(np.atleast_1d(np.asarray(value, dtype=float)))
-        except (TypeError, ValueError):
-            raise InputTypeError(f"expected numbers, got {show(value)}", key=f"Sinusoid.{name}") from None
-    n = max(a.size for a in arrays)
-    for name, a in zip(_FIELDS, arrays):
-        if a.size not in (1, n) or a.ndim != 1:
-            raise ScenarioError(f"has shape {a.shape}, expected ({n},) or a scalar", key=f"Sinusoid.{name}")
-        bad = np.isnan(a) if name == "offset" else ~np.isfinite(a)
-        if bad.any():
-            need = "not NaN" if name == "offset" else "finite"
-            raise ScenarioError(f"must be {need}, got {float(a[int(np.argmax(bad))])!r}", key=f"Sinusoid.{name}")
-        a = np.broadcast_to(a, (n,)).copy()
-        a.setflags(write=False)
-        object.__setattr__(s, name, a)
-
-
-def _check_bound(b: Bound) -> None:
-    """k_c a Sinusoid; X1 (>= 0) and center finite, a scalar or one per joint of k_c."""
-    if not isinstance(b.k_c, Sinusoid):
-        raise InputTypeError(f"expected a Sinusoid, got {type(b.k_c).__name__}", key="Bound.k_c")
-    n = b.k_c.n
-    object.__setattr__(b, "X1", per_joint(b.X1, "Bound.X1", n=n, positive=False, nonnegative=True, scalar_ok=True))
-    object.__setattr__(b, "center", per_joint(b.center, "Bound.center", n=n, positive=False, scalar_ok=True))

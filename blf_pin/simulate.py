@@ -25,7 +25,7 @@ import numpy as np
 from .checks import number, per_joint
 from .component import Controller
 from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ModelError, ScenarioError, SimulationError
-from .plant import Plant, PinocchioPlant
+from .plant import PinocchioPlant, Plant
 from .result import SimResult
 
 if TYPE_CHECKING:
@@ -130,10 +130,13 @@ def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np
     """f of the step just taken, from (q'' at its start, tau): see the module docstring."""
     exact = getattr(plant, "disturbance_torque", None)
     if exact is not None and getattr(plant, "model", None) is controller.model:
-        return lambda ddq, tau: exact(controller.terms.M)
+        return lambda ddq, tau: exact(controller.terms.M)  # type: ignore[union-attr]
 
     def lumped(ddq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        terms = controller.terms  # the nominal model at the state the controller saw
+        # the nominal model at the state the controller saw: the plant's own while the
+        # controller reads plant.q, plant.dq (sensing between them would need the true state's)
+        terms = controller.terms
+        assert terms is not None  # set by the step just taken
         return np.dot(terms.M, ddq) + terms.nle - tau
 
     return lumped
@@ -191,18 +194,18 @@ def _check_scenario(scenario: object) -> None:
 
 def _check_run_args(plant, controller, q0, dq0, duration, callbacks) -> None:
     """simulate()'s arguments, checked once before the loop: types, one size n for the initial
-    state, 0 < dt <= duration, a whole number of steps, callables."""
+    state, a finite initial state, 0 < dt <= duration, a whole number of steps."""
     if not isinstance(controller, Controller):
-        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario), got "
+        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario(scenario)), got "
                              f"{type(controller).__name__}", key="controller")
-    if not isinstance(plant, Plant):
-        raise InputTypeError(f"expected a Plant (e.g. blf_pin.PinocchioPlant), got {type(plant).__name__}", key="plant")
-    n = controller.n
+    if not all(callable(getattr(plant, m, None)) for m in ("reset", "step")) or not hasattr(plant, "dt"):
+        raise InputTypeError(f"expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got {type(plant).__name__}",
+                             key="plant")
+    n = len(controller.joint_names)
     per_joint(q0, "q0", n=n, positive=False)
     per_joint(dq0, "dq0", n=n, positive=False)
-    dt = controller.dt
     duration = number(duration, "duration", positive=True)
-    dt = number(dt, "dt", positive=True)
+    dt = controller.dt
     if dt > duration:
         raise ScenarioError(f"must not exceed duration = {duration:g} s, got {dt:g}", key="dt")
     ratio = duration / dt
