@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
+from . import fast as _fast
 from .exceptions import BlfError, ConstraintBreach, Interrupted, ModelError, ScenarioError, SimulationError, printable
 from .interrupts import Terminated, deferred, handle_signals, last_signal
 
@@ -226,6 +227,9 @@ def _cmd_run(args) -> int:
                                 keep_open=args.keep_open or hold, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
+    compiled = _fast.prepare()  # the compiled step's kernels (issue 13) loaded before the loop starts
+    if compiled:
+        print(compiled, flush=True)
     steps = round(s.duration / s.dt) + 1
     print(f"{s.name}: simulating {s.duration:g} s ({steps} steps of {s.dt:g} s), {s.n} joints", flush=True)
     result = run(s, callbacks=[*callbacks, *progress_callbacks(steps, name=s.name)])
