@@ -70,6 +70,17 @@ class BLFController:
         self.k1, self.K2 = _check_gains(k1, K2, barrier)
         self.barrier = barrier if barrier is not None else ImprovedLog()
 
+    @classmethod
+    def for_batch(cls, k1: np.ndarray, K2: np.ndarray, barrier: Barrier | None = None) -> BLFController:
+        """B laws at once (blf_pin.batch): k1, K2 of shape (B, n), one row per run, each row
+        checked as one law's gains; the methods then take (B, n) buffers."""
+        k1, K2 = np.array(k1, dtype=float, ndmin=2), np.array(K2, dtype=float, ndmin=2)
+        law = cls(k1[0], K2[0], barrier)
+        for a, b in zip(k1[1:], K2[1:]):
+            _check_gains(a, b, barrier)
+        law.k1, law.K2 = k1, K2
+        return law
+
     def virtual(
         self,
         q: np.ndarray,
@@ -149,12 +160,20 @@ class BLFController:
         M0 alpha' is the one product that is not elementwise: for B runs (buffers (B, n), M
         (B, n, n)) it is a batched matmul.
         """
-        tau, w1 = out.tau, out.work1
+        tau = out.tau
         if tau.ndim == 1:
             np.dot(M, out.dalpha, tau)
         else:
             np.matmul(M, out.dalpha[..., None], tau[..., None])
         np.add(nle, tau, tau)
+        return self.torque_from_id_into(out, tau, f_hat)
+
+    def torque_from_id_into(self, out: LawBuffers, id_tau: np.ndarray, f_hat: np.ndarray | None) -> np.ndarray:
+        """out.tau = id_tau - K2 e2 - phi - f_hat (eq. 33) given id_tau = C0 q' + G0 + M0 alpha'
+        (one RNEA(q, q', alpha') per run: the batched path) [N m]; returns out.tau. Elementwise."""
+        tau, w1 = out.tau, out.work1
+        if id_tau is not tau:
+            tau[...] = id_tau
         np.multiply(self.K2, out.e2, w1)
         np.subtract(tau, w1, tau)
         np.subtract(tau, out.phi, tau)
