@@ -537,11 +537,16 @@ def prepare() -> str | None:
     (not loaded), else None. `blf-pin run` calls it before it starts the loop."""
     if not _enabled:
         return None
+    before = _cache_misses()  # numba's counts are per process: only misses of this call count
     seconds = compile_all()
-    misses = sum(sum(k.stats.cache_misses.values()) for k in kernels().values() if hasattr(k, "stats"))
-    if not misses:
+    if _cache_misses() == before:
         return None
     return f"compiled the step's kernels in {seconds:.1f} s (numba; cached for later runs)"
+
+
+def _cache_misses() -> int:
+    """Kernels numba has compiled anew (not loaded from its cache) in this process so far."""
+    return sum(sum(k.stats.cache_misses.values()) for k in kernels().values() if hasattr(k, "stats"))
 
 
 def kernels() -> dict[str, Any]:
