@@ -90,7 +90,7 @@ def V1(e: np.ndarray, k: np.ndarray) -> np.ndarray:
     log1p(-u^2) is accurate to an ulp for every |u| < 1 (no cancellation: it is not the
     difference of two logs), so V1 is accurate to a few ulps even at k = 1e8 (u ~ 1e-9).
     """
-    e, k = np.broadcast_arrays(np.asarray(e, float), np.asarray(k, float))
+    e, k = (np.array(a, dtype=float) for a in np.broadcast_arrays(np.atleast_1d(e), np.atleast_1d(k)))
     out = 0.5 * e * e
     fin = np.isfinite(k)
     u = e[fin] / k[fin]
@@ -110,7 +110,7 @@ def dV1_dk(e: np.ndarray, k: np.ndarray) -> np.ndarray:
     (a relative error of eps / u^2: the cause of the old flaky 1e-9 check); the series has
     terms of one sign (no cancellation). Closed form above u^2 = 0.25, where the loss is < 8 eps.
     """
-    e, k = np.broadcast_arrays(np.asarray(e, float), np.asarray(k, float))
+    e, k = (np.array(a, dtype=float) for a in np.broadcast_arrays(np.atleast_1d(e), np.atleast_1d(k)))
     out = np.zeros_like(e)
     fin = np.isfinite(k)
     u = e[fin] / k[fin]
@@ -247,7 +247,7 @@ def law(setup: Setup, t: float, q, dq, fhat) -> dict:
     xd, dxd, ddxd = setup.xd.at(t)
     kc, dkc, ddkc = setup.kc.at(t)
     m, c, g = arm_terms(q[0], q[1], dq[0], dq[1])
-    out = {k: [0.0, 0.0] for k in ("e1", "de1", "alpha", "dalpha", "e2", "phi", "kq", "u")}
+    out = {k: [0.0, 0.0] for k in ("e1", "de1", "alpha", "dalpha", "e2", "phi", "kq", "u", "kq1_term", "kq2_term")}
     for j in range(N_JOINTS):
         kq, dkq, ddkq = kc[j] - setup.X1[j], dkc[j], ddkc[j]
         e1, de1 = q[j] - xd[j], dq[j] - dxd[j]
@@ -257,7 +257,8 @@ def law(setup: Setup, t: float, q, dq, fhat) -> dict:
         alpha = dxd[j] - setup.k1[j] * e1 - dkq * hu
         dalpha = ddxd[j] - setup.k1[j] * de1 - ddkq * hu - dkq * dh(u) * du
         for key, value in (("e1", e1), ("de1", de1), ("alpha", alpha), ("dalpha", dalpha), ("e2", dq[j] - alpha),
-                           ("phi", e1 / (1.0 - u * u)), ("kq", kq), ("u", u)):
+                           ("phi", e1 / (1.0 - u * u)), ("kq", kq), ("u", u),
+                           ("kq1_term", dkq * dh(u) * du), ("kq2_term", ddkq * hu)):
             out[key][j] = value
     da = out["dalpha"]
     nle = (c[0] * dq[0] + c[1] * dq[1] + g[0], c[2] * dq[0] + c[3] * dq[1] + g[1])
@@ -280,6 +281,8 @@ class Trajectory:
     tau: np.ndarray
     f: np.ndarray
     fhat: np.ndarray
+    kq1_term: np.ndarray  # k_q' h'(u) u' of alpha' [rad/s^2]
+    kq2_term: np.ndarray  # k_q'' h(u) of alpha' [rad/s^2]
 
 
 def sampled_data_loop(data: Mapping, duration: float | None = None, rtol: float = 1e-12,
@@ -295,7 +298,8 @@ def sampled_data_loop(data: Mapping, duration: float | None = None, rtol: float 
         Mdq0 = (m0[0] * y[2] + m0[1] * y[3], m0[1] * y[2] + m0[2] * y[3])
         delta = [-kf[j] * Mdq0[j] for j in range(N_JOINTS)]
         decay = [math.exp(-kf[j] * dt) for j in range(N_JOINTS)]
-    log = {k: np.empty((steps + 1, N_JOINTS)) for k in ("q", "dq", "e1", "e2", "kq", "tau", "f", "fhat")}
+    log = {k: np.empty((steps + 1, N_JOINTS)) for k in ("q", "dq", "e1", "e2", "kq", "tau", "f", "fhat",
+                                                          "kq1_term", "kq2_term")}
     for k in range(steps + 1):
         t = k * dt
         q, dq = y[:2].tolist(), y[2:].tolist()
@@ -305,7 +309,7 @@ def sampled_data_loop(data: Mapping, duration: float | None = None, rtol: float 
         v = law(s, t, q, dq, fhat)
         m, c, g = v["terms"]
         tau = v["tau"]
-        for key in ("e1", "e2", "kq"):
+        for key in ("e1", "e2", "kq", "kq1_term", "kq2_term"):
             log[key][k] = v[key]
         log["q"][k], log["dq"][k], log["tau"][k], log["fhat"][k] = q, dq, tau, fhat
         log["f"][k] = s.disturbance(t, m, c, dq[0], dq[1])
