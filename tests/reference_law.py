@@ -84,6 +84,22 @@ def dh(u: float) -> float:
     return ((1.0 + x) * math.log1p(-x) + x) / x
 
 
+def h_array(u: np.ndarray) -> np.ndarray:
+    """h(u) of an array (the same series and log1p forms as h, in numpy)."""
+    u = np.asarray(u, dtype=float)
+    x = u * u
+    out = np.empty_like(u)
+    small = x < _SWITCH * _SWITCH
+    xs = x[small]
+    series = np.zeros_like(xs)
+    for n in reversed(_NS):  # -u sum_{n>=2} x^(n-1) / (n (n-1)), Horner in x from n = 60 down
+        series = series * xs + 1.0 / (n * (n - 1))
+    out[small] = -u[small] * xs * series
+    xb, ub = x[~small], u[~small]
+    out[~small] = -(1.0 - xb) * np.log1p(-xb) / ub - ub
+    return out
+
+
 def V1(e: np.ndarray, k: np.ndarray) -> np.ndarray:
     """V1 = k^2/2 (-log(1 - u^2)) per joint (eq. 1, 18); e^2/2 where k = inf.
 
@@ -161,6 +177,14 @@ class Sine:
             d1.append(a * w * c)
             d2.append(-a * w * w * s)
         return v, d1, d2
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Value and two derivatives on a grid t, each (len(t), n)."""
+        o, a, w, p = (np.asarray(x)[None, :] for x in (self.offset, self.amplitude, self.frequency, self.phase))
+        arg = w * np.asarray(t, dtype=float)[:, None] + p
+        with np.errstate(invalid="ignore"):  # inf + 0 * sin
+            value = o + a * np.sin(arg)
+        return value, a * w * np.cos(arg), -a * w * w * np.sin(arg)
 
     def value(self, t: float) -> list[float]:
         return [o + a * math.sin(w * t + p) for o, a, w, p in zip(self.offset, self.amplitude, self.frequency,

@@ -6,36 +6,11 @@ import numpy as np
 import pytest
 from reference import SCENARIOS
 
-from blf_pin import BLFController, NonlinearObserver, Sinusoid, load_scenario, run
+from blf_pin import BLFController, NonlinearObserver, Sinusoid, run
 from blf_pin.barrier import BARRIERS, make_barrier
 from blf_pin.scenario import scenario_from_dict
 
-
-def _paper_eq19_partials(e, k):
-    """dV1/de and dV1/dk as printed in eq. 19 (independent of h(u))."""
-    dVde = k**2 * e / (k**2 - e**2)
-    dVdk = k * np.log(k**2 / (k**2 - e**2)) - k * e**2 / (k**2 - e**2)
-    return dVde, dVdk
-
-
-def test_eq28_lyapunov_identity_along_closed_loop(paper_results):
-    # Along the paper's case-2 trajectory (time-varying k_q), the chain-rule derivative of
-    # V1 (eq. 19) equals sum(-k1 phi e1 + phi e2) (eq. 28) to rounding: 1e-9 relative to
-    # the size of the terms.
-    s = load_scenario(SCENARIOS / "paper_case2.yaml")
-    r = paper_results[2]
-    ctrl = s.make_controller()
-    ref = s.reference.sample(r.t)
-    kq, dkq, ddkq = s.bound.sample_kq(r.t)
-    worst = 0.0
-    for i in range(0, r.steps, 97):
-        v = ctrl.virtual(r.q[i], r.dq[i], ref.value[i], ref.d1[i], ref.d2[i], kq[i], dkq[i], ddkq[i])
-        dVde, dVdk = _paper_eq19_partials(v.e1, kq[i])
-        chain = np.sum(dVde * v.de1 + dVdk * dkq[i])
-        eq28 = np.sum(ctrl.lyapunov_rate(v))
-        scale = np.sum(np.abs(dVde * v.de1)) + np.sum(np.abs(dVdk * dkq[i])) + 1e-300
-        worst = max(worst, abs(chain - eq28) / scale)
-    assert worst < 1e-9
+# eq. 28 along the logged closed-loop runs, at every step: tests/test_lyapunov.py
 
 
 @pytest.mark.parametrize("name", list(BARRIERS))

@@ -73,18 +73,22 @@ def test_reference_barrier_functions_against_mpmath():
     # log1p forms just above 0.5 lose a factor ~7 to cancellation (7 eps = 1.6e-15); at 0.99,
     # u^2 rounded to an ulp moves 1 - u^2 by 1e-14 of itself (closer to 1 the input, not the
     # formula, limits the accuracy).
-    mpmath.mp.dps = 50
+    with mpmath.workdps(50):
+        _barrier_against_mpmath()
+    assert h(0.0) == 0.0 and dh(0.0) == 0.0
+    assert V1(0.05, math.inf)[0] == 0.5 * 0.05**2 and dV1_dk(0.05, math.inf)[0] == 0.0
+
+
+def _barrier_against_mpmath() -> None:
     for u in (1e-8, -1e-4, 3e-3, 0.1, -0.3, 0.4999, 0.5, -0.5001, 0.7, 0.9, -0.95, 0.99):
         assert h(u) == pytest.approx(float(_mp_h(u)), rel=1e-14, abs=0)
         assert dh(u) == pytest.approx(float(_mp_dh(u)), rel=1e-14, abs=0)
         k = 0.1
         e = mpmath.mpf(u) * k
         V = k * k / 2 * mpmath.log(k * k / (k * k - e * e))
-        dVdk = mpmath.diff(lambda kk: kk * kk / 2 * mpmath.log(kk * kk / (kk * kk - e * e)), k)
+        dVdk = mpmath.diff(lambda kk, e=e: kk * kk / 2 * mpmath.log(kk * kk / (kk * kk - e * e)), k)
         assert V1(float(e), k)[0] == pytest.approx(float(V), rel=1e-14, abs=0)
         assert dV1_dk(float(e), k)[0] == pytest.approx(float(dVdk), rel=1e-13, abs=0)
-    assert h(0.0) == 0.0 and dh(0.0) == 0.0
-    assert V1(0.05, math.inf)[0] == 0.5 * 0.05**2 and dV1_dk(0.05, math.inf)[0] == 0.0
 
 
 def _compare(r, ref, label: str) -> None:
