@@ -128,3 +128,28 @@ def test_signal_rows_listed_by_chunks_give_the_same_run(monkeypatch):
     chunked = run(s)
     for name in ("q", "dq", "e1", "e2", "tau", "f", "fhat"):
         np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
+
+
+def test_the_barrier_is_what_holds_the_bound():
+    # Cases 1 and 2 hold their bound with the same maxima under `quadratic` (no barrier), so
+    # the tests above cannot tell the barrier from none. Here they can: case 2's arm and bound,
+    # an unmodelled (2.5, 1.0) N m load and no observer (scenarios/barrier_vs_quadratic.yaml):
+    # without a barrier e1 settles near d / (k1 K2) ~ 0.07 rad and the bound k_q1 = 0.1 +
+    # 0.05 cos t narrows below it at t = 2.275 s; with the paper's barrier, the same gains
+    # keep |e1| < k_q (measured 0.967 of it at most over 10 s). 2.5 s covers the first breach.
+    from blf_pin import run
+    from blf_pin.scenario import scenario_from_dict
+    from reference_law import read_scenario
+
+    data = read_scenario(SCENARIOS / "barrier_vs_quadratic.yaml")
+    data["duration"] = 2.5
+    s = scenario_from_dict(data, base_dir=SCENARIOS)
+    none = run(s, barrier="quadratic", stop_on_breach=False)
+    assert none.completed and none.first_breach is not None
+    assert none.first_breach.joint == "joint1" and none.first_breach.t == pytest.approx(2.275, abs=0.01)
+    assert np.max(none.e1_over_kq()[:, 0]) > 1.05  # beyond the bound, not a rounding-level crossing
+    held = run(s)
+    assert held.completed and held.failure is None and held.constraint_satisfied
+    assert np.max(held.e1_over_kq()[:, 0]) < 0.99  # measured 0.941 over these 2.5 s
+    # the barrier pushed back: by t = 2.5 s joint 1's error is 0.012 rad (17 % of k_q) smaller
+    assert np.max(np.abs(held.e1[:, 0] - none.e1[:, 0])) > 0.005

@@ -229,7 +229,10 @@ def test_realtime_paces_simulated_time_against_the_wall_clock(robot):
         wall = time.perf_counter() - t0
     finally:
         viewer.close()
-    assert 0.45 <= wall < 2.0  # 1 s at 2x real time: 0.5 s of wall time (the last frame at 0.9667 s)
+    # 1 s at 2x real time: the last frame (t = 29/30 s) is sent at 29/60 = 0.483 s of wall time;
+    # within 10 % (1x would take 0.97 s, no pacing ~0.01 s)
+    paced = (29 / 30) / 2.0
+    assert 0.9 * paced <= wall <= 1.1 * paced, wall
 
 
 def test_steps_between_frames_send_nothing(robot):
