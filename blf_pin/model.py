@@ -79,12 +79,6 @@ class RobotModel:
         self.warnings: tuple[str, ...] = ()
         self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
         self._zero = np.zeros(self.n)
-        # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
-        # Check once, so that _crba mirrors it only where needed.
-        q = pin.neutral(model) + np.linspace(0.2, 0.9, self.n)
-        M = pin.crba(model, self.data, q)
-        self._mirror = not np.array_equal(M, M.T)
-        self._lower = np.tril_indices(self.n, -1)
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -170,12 +164,10 @@ class RobotModel:
         return np.array(self._crba(q))
 
     def _crba(self, q: np.ndarray) -> np.ndarray:
-        """CRBA, with the lower triangle mirrored where this Pinocchio build leaves it unfilled."""
-        M = pin.crba(self.model, self.data, q)
-        if self._mirror:
-            M = M.copy()
-            M[self._lower] = M.T[self._lower]
-        return M
+        """CRBA. Pinocchio's C++ fills the upper triangle of data.M; its Python binding (pin >= 4,
+        the declared dependency) returns the full symmetric matrix (tests/test_model.py checks it
+        on three arms, exactly)."""
+        return pin.crba(self.model, self.data, q)
 
     def dynamics_terms(self, q: np.ndarray, dq: np.ndarray, coriolis: bool = True) -> DynamicsTerms:
         """M0 (CRBA), C0 q' + G0 (RNEA) and, if asked, C0 (computeCoriolisMatrix) at (q, q').

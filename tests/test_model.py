@@ -38,6 +38,21 @@ def test_mass_matrix_symmetric_positive_definite(two_link):
         assert np.linalg.eigvalsh(M)[0] > 0
 
 
+@pytest.mark.parametrize("example", ["ur5", "panda"])
+def test_crba_returns_the_whole_symmetric_matrix(example):
+    # RobotModel uses pin.crba's result as is, in mass_matrix and in the step's terms: a
+    # Pinocchio whose binding left the lower triangle unfilled would give a wrong M0. Exactly
+    # symmetric, at random configurations, in both routes.
+    robot = load_robot(example=example)
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q, dq = rng.uniform(-1.5, 1.5, robot.n), rng.uniform(-1, 1, robot.n)
+        M = robot.mass_matrix(q)
+        np.testing.assert_array_equal(M, M.T)
+        assert np.count_nonzero(np.triu(M, 1)) > robot.n  # coupled joints: the symmetry is not trivial
+        np.testing.assert_array_equal(robot.dynamics_terms(q, dq, coriolis=False).M, M)
+
+
 @pytest.mark.parametrize("robot_args", [dict(urdf=TWO_LINK), dict(example="ur5")], ids=["two_link", "ur5"])
 def test_Mdot_minus_2C_is_skew(robot_args):
     robot = load_robot(**robot_args)
