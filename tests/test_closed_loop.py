@@ -137,9 +137,10 @@ def test_the_barrier_is_what_holds_the_bound():
     # without a barrier e1 settles near d / (k1 K2) ~ 0.07 rad and the bound k_q1 = 0.1 +
     # 0.05 cos t narrows below it at t = 2.275 s; with the paper's barrier, the same gains
     # keep |e1| < k_q (measured 0.967 of it at most over 10 s). 2.5 s covers the first breach.
+    from reference_law import read_scenario
+
     from blf_pin import run
     from blf_pin.scenario import scenario_from_dict
-    from reference_law import read_scenario
 
     data = read_scenario(SCENARIOS / "barrier_vs_quadratic.yaml")
     data["duration"] = 2.5

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import copy
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -81,3 +82,39 @@ def test_any_file_content_loads_or_raises_a_user_error(tmp_path_factory, text):
         load_scenario(path)
     except (ScenarioError, ModelError) as error:
         assert "\n" not in str(error) and str(path) in str(error)
+
+
+# Edits that are certainly wrong, and the key the one-line message must name. The random
+# edits above only check the form of the errors (a validator that accepted everything would
+# pass them); these must be refused.
+_NUMERIC = ["duration", "dt", "initial.q", "initial.dq", "reference.offset", "reference.amplitude",
+            "reference.frequency", "reference.phase", "constraint.k_c.offset", "constraint.k_c.amplitude",
+            "constraint.k_c.frequency", "constraint.k_c.phase", "constraint.X1", "controller.k1", "controller.K2",
+            "observer.kf", "disturbance.M0.amplitude", "disturbance.C0.frequency"]
+_WRONG = [(key, bad, key) for key in _NUMERIC for bad in ("x", None, float("nan"))] + [
+    ("dt", 0.0, "dt"), ("dt", -1e-3, "dt"), ("dt", 0.0015, "dt"), ("duration", -1.0, "duration"),
+    ("controller.k1", 0.0, "controller.k1"), ("controller.K2", -1.0, "controller.K2"),
+    ("observer.kf", 0.0, "observer.kf"), ("constraint.X1", -0.1, "constraint.X1"),
+    ("constraint.k_c.offset", 0.1, "constraint.k_c"),  # k_q = k_c - X1 < 0
+    ("constraint.k_c.amplitude", 0.2, "constraint.k_c"),  # k_q < 0 at t = 2.1 s
+    ("initial.q", [0.5, 0.0], "initial.q"),  # |e1(0)| > k_q(0)
+    ("controller.barrier", "improvedlog", "controller.barrier"), ("observer.type", "x", "observer.type"),
+    ("robot.urdf", "nope.urdf", "robot.urdf"), ("reference.amplitude", [0.14, 0.14, 0.1], "reference.amplitude"),
+    ("unknown_key", 1, "unknown_key"), ("controller.K3", 1.0, "controller.K3"),
+]
+
+
+@pytest.mark.parametrize(("key", "bad", "named"), _WRONG, ids=[f"{k}={b!r}" for k, b, _ in _WRONG])
+def test_wrong_values_are_refused_naming_the_key(key, bad, named):
+    data = copy.deepcopy(BASES["paper_case2"])
+    target = data
+    *parents, last = key.split(".")
+    for k in parents:
+        target = target[k]
+    target[last] = bad
+    with pytest.raises(ScenarioError) as info:
+        scenario_from_dict(data, base_dir=SCENARIOS, file="paper_case2.yaml")
+    message = str(info.value)
+    assert "\n" not in message and message.startswith("paper_case2.yaml") and named in message, message
+    if key not in ("unknown_key", "controller.K3") and (isinstance(bad, str) or bad == bad and named == key):
+        assert str(bad) in message, message  # and the value at fault (a key unknown has none to name)
