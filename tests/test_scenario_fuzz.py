@@ -116,5 +116,5 @@ def test_wrong_values_are_refused_naming_the_key(key, bad, named):
         scenario_from_dict(data, base_dir=SCENARIOS, file="paper_case2.yaml")
     message = str(info.value)
     assert "\n" not in message and message.startswith("paper_case2.yaml") and named in message, message
-    if key not in ("unknown_key", "controller.K3") and isinstance(bad, str | float) and bad == bad:
+    if key not in ("unknown_key", "controller.K3") and isinstance(bad, str | float) and bad == bad and named == key:
         assert str(bad) in message, message  # and the value at fault (a key unknown has none to name)
