@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from reference import SCENARIOS, closed_form_C, closed_form_G, closed_form_M
-from reference_law import Setup, arm_rhs_batch, arm_terms, exact_steps, read_scenario
+from reference_law import Setup, arm_rhs_batch, arm_terms, exact_steps
 
 from blf_pin import run
 from blf_pin.scenario import scenario_from_dict
@@ -75,9 +75,10 @@ def test_reference_arm_is_the_closed_form():
 
 
 @pytest.mark.parametrize("case", [1, 2, 3])
-def test_every_step_is_the_exact_flow_of_its_held_torque(paper_results, case):
-    r = paper_results[case]
-    data = read_scenario(SCENARIOS / f"paper_case{case}.yaml")
+def test_every_step_is_the_exact_flow_of_its_held_torque(paper_transients, case):
+    # the first 2 s (conftest.TRANSIENT) hold every large local error: after 0.1 s they are at
+    # rounding (measured over the whole 20 s: 1e-16 rad, 8e-15 rad/s)
+    data, r = paper_transients[case]
     eq, edq, inc_q, inc_dq = local_errors(data, r)
     # the reference is converged: forcing DOP853 to four sub-steps per step moves its result
     # by less than a tenth of the tolerance (checked on the transient's first 300 steps)

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 import pytest
-from reference import SCENARIOS, closed_form_M
-from reference_law import V1, Setup, dV1_dk, h_array, read_scenario
+from reference import closed_form_M
+from reference_law import V1, Setup, dV1_dk, h_array
 
 EPS = np.finfo(float).eps
 
@@ -44,12 +44,12 @@ CASES = [1, 2, 3]
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_eq28_holds_to_rounding_at_every_step(paper_results, case):
+def test_eq28_holds_to_rounding_at_every_step(paper_transients, case):
     # The chain rule, dV1/dt = sum(dV1/de1 e1' + dV1/dk k_q'), with dV1/de1 = phi and e1' =
     # q' - x_d', against eq. 28 from the logged e2: an identity of alpha (it holds iff alpha
-    # = x_d' - k1 e1 - k_q' h(u)), so equal to rounding at every one of the 20,001 steps.
-    data = read_scenario(SCENARIOS / f"paper_case{case}.yaml")
-    r = paper_results[case]
+    # = x_d' - k1 e1 - k_q' h(u)), so equal to rounding at every step (of the first 2 s, where
+    # u, phi and k_q' h(u) are largest).
+    data, r = paper_transients[case]
     phi, W, W_round, dxd, dkq = _terms(data, r)
     dVdk = dV1_dk(r.e1, r.kq)
     chain = np.sum(phi * (r.dq - dxd) + dVdk * dkq, axis=1)
@@ -62,7 +62,7 @@ def test_eq28_holds_to_rounding_at_every_step(paper_results, case):
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_eq28_by_finite_differences_along_the_run(paper_results, case):
+def test_eq28_by_finite_differences_along_the_run(paper_transients, case):
     # dV1/dt by the central difference of the logged V1, against eq. 28 at the same step.
     # Inside a step the state is smooth (tau held, f smooth), but tau switches at each t_k,
     # so q'' and V1'' jump there while q, q', V1 and V1' = W are continuous. Taylor on each
@@ -75,8 +75,7 @@ def test_eq28_by_finite_differences_along_the_run(paper_results, case):
     # h [V1'']_k + (h^2/2)(V1'''(t_k+) + V1'''(t_k-)) + O(h^3); taking twice the largest such
     # estimate over the neighbouring steps covers the O(h^3) remainder (the estimate matches
     # the residual to a factor 1.0-1.3). Plus rounding: V1 to a few ulps, over 2h.
-    data = read_scenario(SCENARIOS / f"paper_case{case}.yaml")
-    r = paper_results[case]
+    data, r = paper_transients[case]
     dt = r.t[1] - r.t[0]
     phi, W, W_round, _, _ = _terms(data, r)
     V = np.sum(V1(r.e1, r.kq), axis=1)

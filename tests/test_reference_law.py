@@ -18,17 +18,18 @@ import math
 import mpmath
 import numpy as np
 import pytest
+from conftest import TRANSIENT
 from reference import SCENARIOS
 from reference_law import V1, dh, dV1_dk, h, read_scenario, sampled_data_loop
 
 from blf_pin import run
 from blf_pin.scenario import scenario_from_dict
 
-# 2 s: the transient, where |u| (up to 0.9), e2, tau and the observer's error are largest,
+# 2 s (conftest.TRANSIENT): the transient, where |u| (up to 0.9), e2, tau and the observer's error are largest,
 # every term of the law is exercised, and a wrong law or integrator shows (the gaps of the
 # mutants below peak between 0.02 and 1.8 s); after it e1 is ~1e-3 of its start and a wrong
 # term has little left to act on. 20 s would cost 10x for no more discrimination.
-HORIZON = 2.0
+HORIZON = TRANSIENT
 # Tolerances from RK4's local error (module docstring), carried by a contracting loop (k1 > 0,
 # K2 > 1/2, kf > 1/2: an error is not amplified over the run):
 #   q:   the local errors in q sum to < 1e-11 rad over the transient: 1e-10 rad. Measured
@@ -93,7 +94,7 @@ def _barrier_against_mpmath() -> None:
 
 def _compare(r, ref, label: str) -> None:
     n = len(ref.t)
-    assert r.steps >= n
+    assert r.steps == n
     for name, tol in TOL.items():
         gap = np.abs(getattr(r, name)[:n] - getattr(ref, name))
         k = int(np.argmax(np.max(gap, axis=1)))
@@ -101,9 +102,10 @@ def _compare(r, ref, label: str) -> None:
 
 
 @pytest.mark.parametrize("case", [1, 2, 3])
-def test_paper_cases_are_the_reference_loop(paper_results, case):
-    data = read_scenario(SCENARIOS / f"paper_case{case}.yaml")
-    _compare(paper_results[case], sampled_data_loop(data, HORIZON), f"case {case}")
+def test_paper_cases_are_the_reference_loop(paper_transients, case):
+    data, r = paper_transients[case]
+    assert r.t[-1] == HORIZON
+    _compare(r, sampled_data_loop(data), f"case {case}")
 
 
 def test_fast_bound_is_the_reference_loop(fast_bound_run):
