@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test bench lint clean
+.PHONY: demo test bench lint mutate clean
 
 $(VENV)/.base: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,18 @@ demo: $(VENV)/.base
 test: $(VENV)/.test
 	$(PY) -m pytest -q
 
+# Mutation testing (not part of `make test`): mutmut over these modules of blf_pin (those
+# that do not exist yet are skipped), each mutant against the fast test selection of
+# pyproject.toml's [tool.mutmut]; niced, one mutant at a time by default (shared machine).
+MUTATE_MODULES ?= barrier controller observer simulate component plant
+MUTATE_JOBS ?= 1
+$(VENV)/.mutation: $(VENV)/.test pyproject.toml
+	$(PY) -m pip install --quiet -e '.[mutation]'
+	touch $@
+
+mutate: $(VENV)/.mutation
+	nice -n 19 $(PY) tools/mutate.py --jobs $(MUTATE_JOBS) $(MUTATE_MODULES)
+
 bench: $(VENV)/.base
 	$(PY) benchmarks/bench_steps.py
 
@@ -30,4 +42,4 @@ lint: $(VENV)/.test
 	$(PY) -m mypy blf_pin
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info .pytest_cache
+	rm -rf $(VENV) runs build *.egg-info .pytest_cache mutants
