@@ -431,6 +431,8 @@ def exact_steps(data: Mapping, t0: np.ndarray, q0: np.ndarray, dq0: np.ndarray, 
     from scipy.integrate import solve_ivp
 
     setup = Setup.read(data)
+    for name, a in (("t0", t0), ("q0", q0), ("dq0", dq0), ("tau", tau)):  # DOP853 never ends on NaN
+        assert np.all(np.isfinite(a)), f"exact_steps: {name} is not finite"
     qs, dqs = [], []
     for lo in range(0, len(t0), chunk):
         sl = slice(lo, lo + chunk)

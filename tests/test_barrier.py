@@ -149,3 +149,38 @@ def test_tan_barrier_B_and_its_derivative_match_high_precision():
 
     np.testing.assert_allclose(Tan().g(U), [float(g(u)) for u in U], rtol=1e-13, atol=0)
     np.testing.assert_allclose(Tan().dg(U), [float(dg(u)) for u in U], rtol=1e-13, atol=0)
+
+
+_DEFINITIONS = {  # V(e, k) as defined (DESIGN.md section 1, README's table), in mpmath
+    "improved_log": lambda e, k: k * k / 2 * mp.log(k * k / (k * k - e * e)),
+    "log": lambda e, k: mp.log(k * k / (k * k - e * e)) / 2,
+    "tan": lambda e, k: k * k / mp.pi * mp.tan(mp.pi * e * e / (2 * k * k)),
+    "quadratic": lambda e, k: e * e / 2,
+}
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_barrier_values_match_their_definitions_in_high_precision(name):
+    # Each V(e, k) against its definition at 80 digits, for |u| from 1e-8 to 0.999 (k = 0.1):
+    # 1e-14 relative. The small-u branches (improved_log's -log(1 - x)/x series below x = 1e-4,
+    # tan's tan(y)/y = 1 below y = 1e-8) truncate below 1e-16; near u = 0.999 the conditioning
+    # of 1 - u^2 limits the agreement to ~1e-15, and that of tan(y) near y = pi/2 (condition
+    # y / (sin y cos y) ~ 500 at u = 0.999) tan's to 2e-13.
+    rtol = 2e-13 if name == "tan" else 1e-14
+    b = make_barrier(name)
+    k = np.full(U.size, 0.1)
+    e = U * 0.1
+    ref = np.array([float(_DEFINITIONS[name](mp.mpf(x), mp.mpf(0.1))) for x in e])
+    np.testing.assert_allclose(b.value(e, k), ref, rtol=rtol, atol=0)
+
+
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_barrier_functions_return_float_arrays_shaped_like_their_input(name):
+    # Per joint, whatever the input's dtype (a YAML list of integers becomes an int array):
+    # V, phi, B = g(u) and g'(u) are float arrays of the input's shape.
+    b = make_barrier(name)
+    e, k = np.array([1, -2, 0]), np.array([4, 4, 4])
+    zero = np.zeros(3, dtype=int)
+    for out in (b.value(e, k), b.phi(e, k), b.g(zero), b.dg(zero), *b.terms(e.astype(float), k.astype(float))[:4]):
+        assert isinstance(out, np.ndarray) and out.shape == (3,) and out.dtype == float, (out, type(out))
+    assert repr(b) == f"{type(b).__name__}()"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from reference import SCENARIOS
 
-from blf_pin import BLFController, NonlinearObserver, Sinusoid, run
+from blf_pin import BLFController, Sinusoid, run
 from blf_pin.barrier import BARRIERS, make_barrier
 from blf_pin.scenario import scenario_from_dict
 
@@ -84,11 +84,23 @@ def test_torque_is_eq33(two_link):
     np.testing.assert_allclose(tau, expected, atol=1e-12)
 
 
-def test_observer_starts_at_zero(two_link):
-    obs = NonlinearObserver(np.array([20.0, 20.0]))
+@pytest.mark.parametrize("kind", ["nonlinear", "momentum"])
+def test_observer_starts_at_zero(two_link, kind):
+    # f_hat(0) = 0 from a moving start: eq. 30's delta(0) = -kf M0(q0) q0', and the momentum
+    # observer's p(0) = M0(q0) q0'
+    from blf_pin.observer import OBSERVERS
+
+    obs = OBSERVERS[kind](np.array([20.0, 20.0]))
     q0, dq0 = np.array([0.1, 0.2]), np.array([0.5, -0.3])
     obs.reset(two_link.dynamics_terms(q0, dq0), dq0)
     np.testing.assert_allclose(obs.estimate(two_link.dynamics_terms(q0, dq0), dq0), 0.0, atol=1e-15)
+
+
+def test_gains_of_different_lengths_are_refused():
+    with pytest.raises(ValueError, match="k1"):
+        BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0, 20.0]))
+    with pytest.raises(ValueError, match="k1"):
+        BLFController(np.ones((2, 2)), np.ones((2, 2)))
 
 
 def test_observer_converges_to_a_constant_disturbance():

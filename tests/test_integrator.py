@@ -79,6 +79,7 @@ def test_every_step_is_the_exact_flow_of_its_held_torque(paper_transients, case)
     # the first 2 s (conftest.TRANSIENT) hold every large local error: after 0.1 s they are at
     # rounding (measured over the whole 20 s: 1e-16 rad, 8e-15 rad/s)
     data, r = paper_transients[case]
+    assert r.completed and r.failure is None
     eq, edq, inc_q, inc_dq = local_errors(data, r)
     # the reference is converged: forcing DOP853 to four sub-steps per step moves its result
     # by less than a tenth of the tolerance (checked on the transient's first 300 steps)

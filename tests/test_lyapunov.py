@@ -50,6 +50,7 @@ def test_eq28_holds_to_rounding_at_every_step(paper_transients, case):
     # = x_d' - k1 e1 - k_q' h(u)), so equal to rounding at every step (of the first 2 s, where
     # u, phi and k_q' h(u) are largest).
     data, r = paper_transients[case]
+    assert r.completed and r.failure is None
     phi, W, W_round, dxd, dkq = _terms(data, r)
     dVdk = dV1_dk(r.e1, r.kq)
     chain = np.sum(phi * (r.dq - dxd) + dVdk * dkq, axis=1)
@@ -76,6 +77,7 @@ def test_eq28_by_finite_differences_along_the_run(paper_transients, case):
     # estimate over the neighbouring steps covers the O(h^3) remainder (the estimate matches
     # the residual to a factor 1.0-1.3). Plus rounding: V1 to a few ulps, over 2h.
     data, r = paper_transients[case]
+    assert r.completed and r.failure is None
     dt = r.t[1] - r.t[0]
     phi, W, W_round, _, _ = _terms(data, r)
     V = np.sum(V1(r.e1, r.kq), axis=1)

@@ -94,7 +94,7 @@ def _barrier_against_mpmath() -> None:
 
 def _compare(r, ref, label: str) -> None:
     n = len(ref.t)
-    assert r.steps == n
+    assert r.completed and r.failure is None and r.steps == n
     for name, tol in TOL.items():
         gap = np.abs(getattr(r, name)[:n] - getattr(ref, name))
         k = int(np.argmax(np.max(gap, axis=1)))
