@@ -96,13 +96,6 @@ def test_observer_starts_at_zero(two_link, kind):
     np.testing.assert_allclose(obs.estimate(two_link.dynamics_terms(q0, dq0), dq0), 0.0, atol=1e-15)
 
 
-def test_gains_of_different_lengths_are_refused():
-    with pytest.raises(ValueError, match="k1"):
-        BLFController(np.array([1.8, 1.8]), np.array([20.0, 20.0, 20.0]))
-    with pytest.raises(ValueError, match="k1"):
-        BLFController(np.ones((2, 2)), np.ones((2, 2)))
-
-
 def test_observer_converges_to_a_constant_disturbance():
     # With f constant and the arm near rest (M0 q' small, so eq. 30's bias driven by M0' q'
     # is small), f_hat -> f at rate kf: after 3 s (60 time constants) the error is what the

@@ -43,7 +43,9 @@ def test_crba_returns_the_whole_symmetric_matrix(example):
     # RobotModel uses pin.crba's result as is, in mass_matrix and in the step's terms: a
     # Pinocchio whose binding left the lower triangle unfilled would give a wrong M0. Exactly
     # symmetric, at random configurations, in both routes.
-    robot = load_robot(example=example)
+    # (the Panda's mimic fingers locked: blf-pin refuses mimic joints)
+    lock = ["panda_finger_joint1", "panda_finger_joint2"] if example == "panda" else None
+    robot = load_robot(example=example, locked_joints=lock)
     rng = np.random.default_rng(11)
     for _ in range(10):
         q, dq = rng.uniform(-1.5, 1.5, robot.n), rng.uniform(-1, 1, robot.n)
