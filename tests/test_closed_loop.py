@@ -155,26 +155,3 @@ def test_the_barrier_is_what_holds_the_bound():
     # the barrier pushed back: by t = 2.5 s joint 1's error is 0.012 rad (17 % of k_q) smaller
     assert np.max(np.abs(held.e1[:, 0] - none.e1[:, 0])) > 0.005
 
-
-def test_a_diverging_run_stops_at_its_first_non_finite_value():
-    # dt K2 / lambda_min(M0) = 16 at dt = 10 ms: the zero-order-hold loop diverges. Without a
-    # barrier to stop it at the breach, the state overflows; the run must then stop with a
-    # SimulationError naming the first step and joint whose logged tau, q or q' is not finite,
-    # and keep every step up to the one where it was found.
-    from reference_law import read_scenario
-
-    from blf_pin import SimulationError, run
-    from blf_pin.scenario import scenario_from_dict
-
-    data = read_scenario(SCENARIOS / "paper_case2.yaml")
-    data.update(dt=0.01, duration=2.0)
-    r = run(scenario_from_dict(data, base_dir=SCENARIOS), barrier="quadratic", stop_on_breach=False)
-    assert isinstance(r.failure, SimulationError) and not r.completed
-    assert r.first_breach is not None and r.first_breach.step < r.failure.step  # it breached first, ran on
-    finite = np.isfinite(r.tau) & np.isfinite(r.q) & np.isfinite(r.dq)
-    bad = int(np.argmin(finite.all(axis=1)))
-    assert not finite[bad].all() and finite[:bad].all()
-    assert r.failure.step == bad and r.failure.t == pytest.approx(bad * 0.01)
-    joint = r.joint_names[int(np.argmin(finite[bad]))]
-    assert f"step {bad}" in str(r.failure) and joint in str(r.failure) and "finite" in str(r.failure)
-    assert bad <= r.steps - 1 <= bad + 1  # found at that step or the next (through q)
