@@ -1,6 +1,7 @@
 """`make mutate`: mutation testing of the named modules of blf_pin with mutmut, and their score.
 
     python tools/mutate.py [--jobs N] MODULE...     (e.g. barrier controller observer simulate)
+    python tools/mutate.py --report MODULE...       (the score of the last run, without running)
 
 Modules that do not exist (yet) are skipped with a note. Each mutant is run against the fast
 test selection of pyproject.toml's [tool.mutmut] (only the tests that execute the mutated
@@ -25,6 +26,7 @@ NOT_TESTED = {"skipped", "not checked"}
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--jobs", type=int, default=1, help="mutants run at once (default 1: the machine is shared)")
+    p.add_argument("--report", action="store_true", help="print the last run's score only")
     p.add_argument("modules", nargs="+")
     args = p.parse_args(argv)
     modules = []
@@ -36,11 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     if not modules:
         print("mutate: no module to mutate")
         return 2
-    run = subprocess.run([*MUTMUT, "run", "--max-children", str(args.jobs), *(f"blf_pin.{m}.*" for m in modules)],
-                         cwd=ROOT)
-    if run.returncode != 0:
-        print(f"mutate: mutmut run failed (exit {run.returncode})")
-        return run.returncode
+    if not args.report:
+        run = subprocess.run([*MUTMUT, "run", "--max-children", str(args.jobs),
+                              *(f"blf_pin.{m}.*" for m in modules)], cwd=ROOT)
+        if run.returncode != 0:
+            print(f"mutate: mutmut run failed (exit {run.returncode})")
+            return run.returncode
     listing = subprocess.run([*MUTMUT, "results", "--all", "true"], cwd=ROOT, capture_output=True, text=True,
                              check=True).stdout
     status: dict[str, dict[str, str]] = {m: {} for m in modules}
