@@ -87,3 +87,50 @@ def test_run_of_something_else_names_what_it_expects():
 def test_an_observer_gain_that_is_not_positive_is_refused_by_name(cls):
     with pytest.raises(ScenarioError, match=f"{cls.__name__}.kf"):
         cls(np.array([20.0, -1.0]))
+
+
+def test_the_result_carries_the_runs_constants():
+    # what metrics and figures read from the result: dt (the effort integral), the bound's
+    # centre and X1 (the tracking figure's c +- k_c), the URDF's effort limits (tau / effort)
+    import xml.etree.ElementTree as ET
+
+    s = _case2(duration=0.05)
+    r = run(s)
+    assert r.dt == s.dt and r.name == "paper_case2"
+    np.testing.assert_array_equal(r.center, [0.0, 0.0])
+    np.testing.assert_array_equal(r.X1, [0.14, 0.14])
+    tree = ET.parse(SCENARIOS.parent / "urdf" / "two_link.urdf")
+    efforts = {j.get("name"): float(j.find("limit").get("effort")) for j in tree.iter("joint")
+               if j.find("limit") is not None}
+    np.testing.assert_array_equal(r.effort, [efforts[name] for name in r.joint_names])
+    m = r.metrics()
+    assert m["joints"][0]["tau_squared_integral"] == pytest.approx(np.sum(r.tau[:-1, 0] ** 2) * 0.001, rel=1e-12)
+
+
+def test_simulate_defaults_and_a_barrier_that_does_not_enforce():
+    # simulate() (the lower-level API) stops at a breach by default and names nothing; the
+    # quadratic law never stops at a breach, whatever stop_on_breach says (it does not enforce
+    # the bound): it records the first and runs on
+    from blf_pin import Plant, simulate
+
+    s = _case2(dt=0.01, duration=0.3)
+    r = simulate(Plant(s.robot, s.q0, s.dq0, s.disturbance), s.make_controller(), s.reference, s.bound,
+                 duration=s.duration, dt=s.dt, observer=s.make_observer())
+    assert isinstance(r.failure, ConstraintBreach) and r.name == ""
+    quad = run(s, barrier="quadratic")
+    assert quad.first_breach is not None and not isinstance(quad.failure, ConstraintBreach)
+    assert quad.steps > quad.first_breach.step + 1
+
+
+@pytest.mark.parametrize("case", list(NOT_FINITE))
+def test_a_run_that_stops_being_finite_warns_nothing(case):
+    # overflow and invalid operations inside the loop are expected there and reported as one
+    # SimulationError: no numpy RuntimeWarning escapes
+    import warnings
+
+    changes, options = NOT_FINITE[case]
+    s = _case2(**changes)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        r = run(s, **options)
+    assert isinstance(r.failure, SimulationError)
