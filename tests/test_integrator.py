@@ -102,7 +102,7 @@ def test_the_plant_integrator_is_fourth_order():
     # C h^(p+1) sum to C T h^p: RK4 divides it by 2^4 = 16 per halving of dt. The band 15-17:
     # the O(h^6) term of the local error changes the ratio by O(h lam) ~ 1 %, and the closed
     # loops at 2, 1 and 0.5 ms pass through states that differ by O(dt) ~ 1e-3 relative
-    # (measured: 15.97, 15.96). Orders 2, 3, 5 would give 4, 8, 32.
+    # (measured: 15.95-16.01 for q and q'). Orders 2, 3, 5 would give 4, 8, 32.
     # t >= 0.2 s: after the start, whose first steps receive the largest torque jump; dt above
     # 0.5 ms: at 0.25 ms the local errors reach rounding (2e-16) and the ratio drifts (16.8).
     sums, first = [], []

@@ -115,6 +115,6 @@ def test_fast_bound_is_the_reference_loop(fast_bound_run):
     data, r = fast_bound_run
     assert r.completed and r.constraint_satisfied
     ref = sampled_data_loop(data)
-    assert np.max(np.abs(ref.kq1_term)) > 0.05  # rad/s^2 (measured 0.17)
-    assert np.max(np.abs(ref.kq2_term)) > 0.05  # (measured 0.20)
+    assert np.max(np.abs(ref.kq1_term)) > 0.05  # rad/s^2 (measured 0.093)
+    assert np.max(np.abs(ref.kq2_term)) > 0.05  # (measured 0.237)
     _compare(r, ref, "fast_bound")
