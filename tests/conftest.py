@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from reference import SCENARIOS, TWO_LINK
 
@@ -25,18 +27,30 @@ def paper_results():
     return {k: run(load_scenario(SCENARIOS / f"paper_case{k}.yaml")) for k in (1, 2, 3)}
 
 
-@pytest.fixture(scope="session")
-def paper_transients():
-    """The three paper cases' first TRANSIENT seconds, as (scenario mapping, result): cheap enough
-    to run once per mutant in `make mutate`."""
-    from reference_law import read_scenario
+class _Transients(dict):
+    """case -> (scenario mapping, result of its first TRANSIENT seconds), run when first asked for."""
 
-    from blf_pin import run
-    from blf_pin.scenario import scenario_from_dict
+    def __missing__(self, case: int):
+        from reference_law import read_scenario
 
-    out = {}
-    for k in (1, 2, 3):
-        data = read_scenario(SCENARIOS / f"paper_case{k}.yaml")
+        from blf_pin import run
+        from blf_pin.scenario import scenario_from_dict
+
+        data = read_scenario(SCENARIOS / f"paper_case{case}.yaml")
         data["duration"] = TRANSIENT
-        out[k] = data, run(scenario_from_dict(data, base_dir=SCENARIOS))
-    return out
+        self[case] = data, run(scenario_from_dict(data, base_dir=SCENARIOS))
+        return self[case]
+
+
+def _per_test_under_mutation(fixture_name: str, config) -> str:
+    """mutmut (make mutate) runs a mutant against the tests that called the mutated function,
+    as recorded once per test: a fixture shared by the session would be recorded against the
+    first test that uses it only. So under mutmut each test computes its own."""
+    return "function" if os.environ.get("MUTANT_UNDER_TEST") else "session"
+
+
+@pytest.fixture(scope=_per_test_under_mutation)
+def paper_transients():
+    """The three paper cases' first TRANSIENT seconds, as (scenario mapping, result), each case
+    run when a test first asks for it: cheap enough to run again for each mutant."""
+    return _Transients()

@@ -40,7 +40,9 @@ HORIZON = TRANSIENT
 #        (measured 1e-7 at case 3's first step).
 #   f_hat: kf M0 ~ 6 N m s/rad per rad/s: 1e-6 N m (measured 3.5e-9).
 #   f:   the disturbance at (t_k, q_k, q'_k), a smooth function of the state: 1e-9 N m.
-TOL = {"q": 1e-10, "dq": 1e-7, "tau": 5e-6, "fhat": 1e-6, "f": 1e-9}
+#   e1, e2, k_q (as logged): those of q, q' (e2 = q' - alpha, alpha moves by k1 dq), and
+#        the bound's samples to rounding (relative: 1e-15).
+TOL = {"q": 1e-10, "dq": 1e-7, "tau": 5e-6, "fhat": 1e-6, "f": 1e-9, "e1": 1e-10, "e2": 1e-7, "kq": 1e-15}
 
 
 def fast_bound() -> dict:
@@ -97,6 +99,8 @@ def _compare(r, ref, label: str) -> None:
     assert r.completed and r.failure is None and r.steps == n
     for name, tol in TOL.items():
         gap = np.abs(getattr(r, name)[:n] - getattr(ref, name))
+        if name == "kq":  # relative: case 3's k_q is 1e8
+            gap = gap / np.abs(ref.kq)
         k = int(np.argmax(np.max(gap, axis=1)))
         assert gap.max() <= tol, f"{label}: {name} differs by {gap.max():.3g} at t = {ref.t[k]:.4g} s (tolerance {tol:g})"
 

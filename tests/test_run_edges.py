@@ -10,7 +10,15 @@ import pytest
 from reference import SCENARIOS
 from reference_law import read_scenario
 
-from blf_pin import ConstraintBreach, InputTypeError, NonlinearObserver, ScenarioError, SimulationError, run
+from blf_pin import (
+    ConstraintBreach,
+    InputTypeError,
+    Interrupted,
+    NonlinearObserver,
+    ScenarioError,
+    SimulationError,
+    run,
+)
 from blf_pin.observer import MomentumObserver
 from blf_pin.scenario import scenario_from_dict
 
@@ -134,3 +142,34 @@ def test_a_run_that_stops_being_finite_warns_nothing(case):
         warnings.simplefilter("error", RuntimeWarning)
         r = run(s, **options)
     assert isinstance(r.failure, SimulationError)
+
+
+def test_ctrl_c_during_a_run_keeps_every_step_up_to_it():
+    # a KeyboardInterrupt from inside the loop (here from a callback at step 10) ends the run
+    # with Interrupted(t, step) and keeps steps 0..10; callbacks are closed either way
+    s = _case2(duration=0.05)
+    closed = []
+
+    class Stop:
+        def __call__(self, k, t, q, xd, e1, kq):
+            if k == 10:
+                raise KeyboardInterrupt
+
+        def close(self):
+            closed.append(True)
+
+    r = run(s, callbacks=[Stop()])
+    assert isinstance(r.failure, Interrupted)
+    assert r.failure.step == 10 and r.failure.t == pytest.approx(0.01) and "t = 0.01 s (step 10)" in str(r.failure)
+    assert r.steps == 11 and np.isfinite(r.q).all() and closed == [True]
+    assert 0.0 < r.wall_time_s < 60.0
+
+
+def test_a_breach_names_the_joint_and_by_how_much():
+    s = _case2(dt=0.01, duration=2.0)
+    r = run(s)
+    k = r.failure.step
+    ratio = np.abs(r.e1[k]) / r.kq[k]
+    j = int(np.argmax(ratio))
+    assert ratio[j] >= 1.0 and r.failure.joint == r.joint_names[j] == "joint2"  # joint 1 is inside (0.48)
+    assert r.failure.e1 == pytest.approx(r.e1[k, j], rel=1e-12) and r.failure.k_q == pytest.approx(r.kq[k, j])
