@@ -1,9 +1,10 @@
 """Command line: argument parsing and exit codes only (DESIGN.md section 4).
 
-    blf-pin run SCENARIO [--out DIR] [--no-plots]
+    blf-pin run SCENARIO [--out DIR] [--no-plots] [--log-every N]
                 [--view [--realtime [FACTOR]] [--zmq-url URL] [--keep-open]] [--record FILE.html] [--fps FPS]
     blf-pin check SCENARIO
-    blf-pin compare SCENARIO [--barriers B1,B2,...] [--out DIR] [--no-plots] [--jobs N]
+    blf-pin compare SCENARIO [--barriers B1,B2,...] [--saturation [none,clip,auxiliary]] [--out DIR] [--no-plots]
+                    [--jobs N]
     blf-pin sweep SWEEP [--out DIR] [--jobs N] [--dask ADDRESS|local[:N]] [--resume] [--save-runs] [--no-plots]
 
 Exit codes: 0 success, 1 the run failed (breach or non-finite value; what was computed is
@@ -24,7 +25,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
-from .exceptions import BlfError, Interrupted, ModelError, ScenarioError, SimulationError, printable
+from . import fast as _fast
+from .exceptions import BlfError, ConstraintBreach, Interrupted, ModelError, ScenarioError, SimulationError, printable
 from .interrupts import Terminated, deferred, handle_signals, last_signal
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -61,6 +63,9 @@ def _parser() -> argparse.ArgumentParser:
                       help="write a self-contained replay of the run (plays offline in a browser)")
     view.add_argument("--fps", type=_positive, default=30.0,
                       help="frames per simulated second for --view and --record (default 30)")
+    run.add_argument("--log-every", type=_positive_int, default=1, metavar="N",
+                     help="keep every N-th step in trajectory.csv (t = 0 and the last step always; the metrics "
+                          "and figures use every step)")
     check = sub.add_parser("check", help="validate a scenario without simulating")
     check.add_argument("scenario", type=Path, help="scenario YAML file")
     _add_compare(sub)
@@ -83,6 +88,9 @@ def _add_compare(sub) -> None:
     c.add_argument("scenario", type=Path, help="scenario YAML file")
     c.add_argument("--barriers", default=None, help="comma-separated barrier names (default: the scenario's "
                                                     "compare.barriers, else all)")
+    c.add_argument("--saturation", nargs="?", const="", default=None, metavar="M1,M2,...",
+                   help="compare saturation handling instead: none, clip, auxiliary (clip + anti-windup), with "
+                        "the scenario's actuators.effort (default list: the scenario's compare.saturation)")
     c.add_argument("--out", type=Path, default=None, help="output folder (default runs/<scenario name>_compare)")
     c.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     c.add_argument("--jobs", type=_positive_int, default=None, help="worker processes (default: one per barrier, "
@@ -126,6 +134,10 @@ def metrics_table(metrics: dict) -> str:
             ("rms e2 [rad/s]", "rms_e2"), ("max|tau| [N m]", "max_abs_tau")]
     if any(j.get("max_abs_tau_over_effort") is not None for j in metrics["joints"]):
         cols.append(("max|tau|/effort", "max_abs_tau_over_effort"))
+    for head, key in (("max|tau_cmd| [N m]", "max_abs_tau_cmd"), ("saturated", "saturated_fraction"),
+                      ("margin to limit [rad]", "min_margin_to_limit")):  # actuator stage, asymmetric limits
+        if any(key in j for j in metrics["joints"]):
+            cols.append((head, key))
     rows = [[h for h, _ in cols]] + [[_fmt(j.get(k)) for _, k in cols] for j in metrics["joints"]]
     widths = [max(len(r[i]) for r in rows) for i in range(len(cols))]
     return "\n".join("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths)))
@@ -176,8 +188,17 @@ def _load(path: Path):
     return scenario
 
 
+def _feasibility(s) -> None:
+    """Warn (stderr) where the reference needs more torque than the effort limits (blf_pin.feasibility)."""
+    from .feasibility import check_scenario, describe_check
+
+    for line in describe_check(s, check_scenario(s)):
+        print(f"warning: {s.file}: {line}", file=sys.stderr)
+
+
 def _cmd_check(args) -> int:
     s = _load(args.scenario)
+    _feasibility(s)
     print(f"{args.scenario}: ok: {s.name}, {s.n} joints ({', '.join(s.joint_names)}), "
           f"{round(s.duration / s.dt)} steps of {s.dt:g} s, barrier {s.barrier}, "
           f"observer {'kf = ' + str(s.kf.tolist()) if s.kf is not None else 'off'}")
@@ -191,10 +212,13 @@ def _interrupt_code(error: BaseException | None = None) -> int:
 
 def _cmd_run(args) -> int:
     from .output import Staging, check_output_folder, write_run_data, write_run_figures
+    from .progress import progress_callbacks
+    from .result import ordinal
     from .scenario import dump_resolved
     from .simulate import run
 
     s = _load(args.scenario)
+    _feasibility(s)
     out = args.out if args.out is not None else Path("runs") / s.name
     for flag, given in (("--realtime", args.realtime is not None), ("--zmq-url", args.zmq_url is not None),
                         ("--keep-open", args.keep_open)):
@@ -205,6 +229,8 @@ def _cmd_run(args) -> int:
     check_output_folder(out, "--out")
     callbacks: list = []
     viewer = recorder = None
+    # --view alone: the run is over in seconds, so keep the page up until Enter (when someone can press it)
+    hold = args.view and args.zmq_url is None and args.realtime is None and not args.keep_open and _interactive()
     if args.view or args.record is not None:
         from .viewer import LiveViewer, Recorder
 
@@ -216,18 +242,21 @@ def _cmd_run(args) -> int:
 
             frame = np.vstack([s.q0, s.reference.sample(np.linspace(0.0, s.duration, 200)).value])
             viewer = LiveViewer(s.robot, zmq_url=args.zmq_url, fps=args.fps, realtime=args.realtime,
-                                keep_open=args.keep_open, frame=frame)
+                                keep_open=args.keep_open or hold, frame=frame)
             callbacks.append(viewer)
             print(f"viewer: {viewer.url}", flush=True)
-    print(f"{s.name}: simulating {s.duration:g} s ({round(s.duration / s.dt) + 1} steps of {s.dt:g} s), "
-          f"{s.n} joints", flush=True)
-    result = run(s, callbacks=callbacks)
+    compiled = _fast.prepare()  # the compiled step's kernels (issue 13) loaded before the loop starts
+    if compiled:
+        print(compiled, flush=True)
+    steps = round(s.duration / s.dt) + 1
+    print(f"{s.name}: simulating {s.duration:g} s ({steps} steps of {s.dt:g} s), {s.n} joints", flush=True)
+    result = run(s, callbacks=[*callbacks, *progress_callbacks(steps, name=s.name)])
     stopped: KeyboardInterrupt | None = None  # Ctrl-C or SIGTERM while the files were written
     with Staging(out, option="--out") as stage:
         with deferred(raise_at_end=False) as held:  # the data files are written whole, Ctrl-C or not
             metrics = result.metrics()
             metrics["scenario_file"] = str(args.scenario)
-            write_run_data(result, metrics, dump_resolved(s), stage.path)
+            write_run_data(result, metrics, dump_resolved(s), stage.path, log_every=args.log_every)
         stage.complete = True  # from here on the set is kept whatever happens
         stopped = held.interrupt()
         try:
@@ -239,13 +268,13 @@ def _cmd_run(args) -> int:
             stopped = error
     if recorder is not None and record_in_out is None and stopped is None:
         print(f"replay: {_save_replay(recorder, args.record)} ({recorder.frames} frames)")
-    status = "constraint satisfied" if metrics["constraint_satisfied"] else "CONSTRAINT BREACHED"
     rtf = metrics["realtime_factor"]
     print(f"{s.name}: {result.steps} steps in {result.wall_time_s:.3g} s "
-          f"({metrics['us_per_step'] or 0:.3g} us/step, {rtf or 0:.3g}x real time), {status}")
+          f"({metrics['us_per_step'] or 0:.3g} us/step, {rtf or 0:.3g}x real time), {run_status(result)}")
     print(metrics_table(metrics))
     names = sorted(p.name for p in out.iterdir()) if out.is_dir() else []
-    print(f"wrote {out}/ ({', '.join(n for n in names if not n.startswith('.'))})")
+    rows = f", every {ordinal(args.log_every)} step: {metrics['csv_rows']} rows" if args.log_every > 1 else ""
+    print(f"wrote {out}/ ({', '.join(n for n in names if not n.startswith('.'))}{rows})")
     if stopped is not None:
         print(f"blf-pin: interrupted while writing the files; {out}/ holds the data files of all "
               f"{result.steps} steps and the figures drawn before", file=sys.stderr)
@@ -253,6 +282,9 @@ def _cmd_run(args) -> int:
     if viewer is not None and args.keep_open and args.zmq_url is None:
         print(f"viewer: still serving {viewer.url}; Ctrl-C to stop", flush=True)
         viewer.wait()
+    elif viewer is not None and hold:
+        print(f"viewer: still serving {viewer.url}; press Enter (or Ctrl-C) to stop it", flush=True)
+        viewer.wait(until_enter=True)
     if isinstance(result.failure, Interrupted):
         code = _interrupt_code()
         by = " by SIGTERM" if code == EXIT_TERMINATED else ""
@@ -264,11 +296,34 @@ def _cmd_run(args) -> int:
     return EXIT_OK
 
 
+def run_status(result) -> str:
+    """The run summary's last word: what the run did, not only whether the bound held."""
+    if isinstance(result.failure, Interrupted):
+        return f"INTERRUPTED at t = {result.failure.t:.6g} s (bound held up to then)" if result.constraint_satisfied \
+            else f"INTERRUPTED at t = {result.failure.t:.6g} s, CONSTRAINT BREACHED"
+    if isinstance(result.failure, ConstraintBreach):
+        return "CONSTRAINT BREACHED"
+    if result.failure is not None:
+        return f"FAILED at t = {result.failure.t:.6g} s (a value stopped being finite)"
+    return "constraint satisfied" if result.constraint_satisfied else "CONSTRAINT BREACHED"
+
+
+def _interactive() -> bool:
+    """Whether someone can press Enter: stdin is a terminal."""
+    try:
+        return sys.stdin is not None and sys.stdin.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
 def _cmd_compare(args) -> int:
-    from .compare import notes, parse_barriers, run_comparison, text_table, write_comparison
+    from .compare import notes, parse_barriers, parse_saturation, run_comparison, text_table, write_comparison
     from .output import Staging, check_output_folder
 
     barriers = parse_barriers(args.barriers) if args.barriers is not None else None
+    saturation = None
+    if args.saturation is not None:
+        saturation = parse_saturation(args.saturation) if args.saturation else ()
     s = _load(args.scenario)
     out = args.out if args.out is not None else Path("runs") / f"{s.name}_compare"
     check_output_folder(out, "--out")
@@ -282,7 +337,7 @@ def _cmd_compare(args) -> int:
         # the whole folder is one set: the runs that finished are kept if the comparison is stopped
         with Staging(out, option="--out") as stage:
             c = run_comparison(s, barriers, out=stage.path, plots=not args.no_plots, workers=args.jobs,
-                               on_done=done)
+                               saturation=saturation, on_done=done)
             stage.complete = True
             written = write_comparison(c, stage.path, plots=not args.no_plots)
     except KeyboardInterrupt as error:
@@ -292,7 +347,8 @@ def _cmd_compare(args) -> int:
         print(f"blf-pin: {'terminated by SIGTERM' if code == EXIT_TERMINATED else 'interrupted'}; {kept}",
               file=sys.stderr)
         return code
-    print(f"{s.name}: {len(c.barriers)} barriers, same k1, K2, observer and disturbance")
+    what = "runs (barrier x saturation handling)" if c.saturation else "barriers"
+    print(f"{s.name}: {len(c.barriers)} {what}, same k1, K2, observer and disturbance")
     print(text_table(c))
     for line in notes(c)[3:]:
         print(line)

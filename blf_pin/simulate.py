@@ -1,14 +1,18 @@
-"""Fixed-step closed-loop simulation: zero-order-hold control, RK4 plant, per-step logging.
+"""Fixed-step closed-loop simulation: a plant, the controller component, logging and checks.
 
-At each control step k (t_k = k dt, k = 0..N) the controller reads (q_k, q'_k), computes
-tau_k once and holds it over [t_k, t_k + dt); the observer estimate f_hat_k is taken at the
-same state and the observer advances once per step. The plant
+At each control step k (t_k = k dt, k = 0..N) the controller (blf_pin.component.Controller)
+reads (q_k, q'_k) and returns tau_k, held over [t_k, t_k + dt) (zero-order hold); its observer
+advances once per step. The plant (blf_pin.plant.Plant; blf_pin.plant.PinocchioPlant for a
+scenario) returns q'' at the start of the step and advances its state by dt. The logged f of a
+step is the plant's own disturbance when it runs on the controller's model and knows it
+(PinocchioPlant: the formula at t_k), else the lumped f = M0(q) q'' + C0 q' + G0 - tau of
+the nominal model (at the true state). The plant also takes the last step (for that row's
+q'' and f); its state after it is not logged.
 
-    M0(q) q'' = tau_k + f(t, q, q') - C0(q, q') q' - G0(q)
-
-is integrated over the step by classical RK4 with Pinocchio's forward dynamics, the
-disturbance f = M0 a(t) + C0 b(t) + d(t) being evaluated at every RK4 stage (it is part of
-the plant). With M0^-1 (M0 a) = a this is q'' = a + ABA(q, q', tau + C0 b + d).
+With a measurement stage (blf_pin.sensing.Sensing: noise, delay) the controller reads
+(q_m,k, q'_m,k) = sensing.measure(q_k, q'_k); the log, the breach check and the callbacks
+keep the true state, and a step where the measured error leaves the bound while the true one
+is inside ends the run with a SimulationError (the barrier is not defined there).
 
 After each step the run stops if |e1_j| >= k_q,j (for a barrier that enforces the bound)
 or if a value is not finite; the result then holds every step up to and including it.
@@ -19,175 +23,124 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import fast as _fast
 from .checks import number, per_joint
-from .controller import BLFController
-from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ScenarioError, SimulationError
-from .observer import Observer
+from .component import Controller
+from .exceptions import ConstraintBreach, InputTypeError, Interrupted, ModelError, ScenarioError, SimulationError
+from .plant import Plant
 from .result import SimResult
-from .signals import Bound, Disturbance, Sinusoid
+from .sensing import Sensing
 
 if TYPE_CHECKING:
-    from .model import RobotModel
     from .scenario import Scenario
-
-_CHUNK = 1 << 16  # steps of signal rows listed at a time
 
 StepCallback = Callable[[int, float, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 
-@dataclass
-class Plant:
-    """What simulate() integrates: the model and its initial state."""
-
-    model: RobotModel
-    q0: np.ndarray
-    dq0: np.ndarray
-    disturbance: Disturbance = field(default_factory=Disturbance)
-
-
 def simulate(
     plant: Plant,
-    controller: BLFController,
-    reference: Sinusoid,
-    bound: Bound,
+    controller: Controller,
     *,
+    q0: np.ndarray,
+    dq0: np.ndarray,
     duration: float,
-    dt: float,
-    observer: Observer | None = None,
     callbacks: Sequence[StepCallback] = (),
     stop_on_breach: bool = True,
     name: str = "",
+    sensing: Sensing | None = None,
 ) -> SimResult:
-    """Run the closed loop for `duration` [s] at step `dt` [s]; returns every logged step.
+    """Run the closed loop from (q0, q'0) for `duration` [s] at the plant's step; every logged step.
 
     A breach, a non-finite value or Ctrl-C ends the run early: the result's `failure` says why
     (`ConstraintBreach`, `SimulationError`, `Interrupted`) and it holds every step up to then.
     `stop_on_breach=False` records the first breach and carries on (for barriers that do not
     enforce the bound, such as the quadratic law); non-finite values always stop the run.
+    Callbacks are called after every step as cb(step, t, q, x_d, e1, k_q) (the last three are
+    the controller's buffers: copy what you keep; e1 is the true error with `sensing`).
+    `sensing` is what the controller sees of the state (default: the true state).
     """
-    _check_run_args(plant, controller, reference, bound, duration, dt, observer, callbacks)
-    model = plant.model
-    n = model.n
+    _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing)
+    dt = controller.dt
+    if plant.dt != dt:
+        raise ModelError(f"simulate: the plant's dt = {plant.dt} s differs from the controller's dt = {dt} s")
+    if tuple(plant.joint_names) != tuple(controller.joint_names):
+        raise ModelError(f"simulate: the plant's joints ({', '.join(plant.joint_names)}) differ from the "
+                         f"controller's model ({', '.join(controller.joint_names)})")
     steps = int(round(duration / dt))
-    t_grid = np.arange(steps + 1) * dt
-    t_half = np.arange(2 * steps + 1) * (0.5 * dt)  # RK4 stages at t_k, t_k + dt/2, t_k + dt
-
-    # Signals depend on time only: sample them once; the loop indexes lists of their rows
-    # (cheaper than indexing the arrays), built a chunk of steps at a time to bound memory.
-    ref = reference.sample(t_grid)
-    kq_all, dkq_all, ddkq_all = bound.sample_kq(t_grid)
-    grid = (ref.value, ref.d1, ref.d2, kq_all, dkq_all, ddkq_all)
-    dist = plant.disturbance
-    halves = tuple(None if sig is None else sig.sample(t_half).value for sig in (dist.M0, dist.C0, dist.torque))
-    base = -_CHUNK  # the first step of the listed chunk; the loop lists the first one at k = 0
-
-    res = SimResult.allocate(name, model.joint_names, t_grid, dt)
-    res.qd[:] = ref.value
-    res.kq[:] = kq_all
-    res.center = np.array(bound.center, dtype=float)
-    res.X1 = np.array(bound.X1, dtype=float)
-    res.effort = np.array([j.effort for j in model.joints], dtype=float)
-    log_q, log_dq, log_e2 = res.q, res.dq, res.e2
-    log_tau, log_f, log_fhat = res.tau, res.f, res.fhat
+    res = SimResult.allocate(name, controller.joint_names, np.arange(steps + 1) * dt, dt)
+    res.center = np.array(controller.bound.center, dtype=float)
+    res.X1 = np.array(controller.bound.X1, dtype=float)
+    res.effort = np.array([j.effort for j in controller.model.joints], dtype=float)
+    actuators = controller.actuators  # clipping stage: log tau_cmd too (tau is the applied torque)
+    if actuators is not None:
+        res.effort = actuators.effort.copy()
+        if actuators.clips:
+            res.tau_cmd = np.full_like(res.tau, np.nan)
+    log_cmd, tau_cmd = res.tau_cmd, controller.last.tau_cmd
+    # one compiled call per logged row, or None (tau_cmd logged, or sensing: f at the true state)
+    fast_log = _fast.logger(res, plant, controller) if log_cmd is None and sensing is None else None
+    log_q, log_dq, log_qd, log_kq = res.q, res.dq, res.qd, res.kq
+    log_e2, log_tau, log_f, log_fhat = res.e2, res.tau, res.f, res.fhat
     enforce = stop_on_breach and controller.barrier.constrains
 
-    y = np.concatenate([np.asarray(plant.q0, dtype=float), np.asarray(plant.dq0, dtype=float)])
-    K = np.empty((4, 2 * n))  # RK4 stage derivatives of y = (q, q')
-    weights = np.array([1.0, 2.0, 2.0, 1.0]) * (dt / 6.0)
-    zeros = np.zeros(n)
-    half = 0.5 * dt
-    terms_at = model.dynamics_terms
-    forward = model.forward_dynamics
-    coriolis = model.coriolis_matrix
-    virtual = controller.virtual
-    torque = controller.torque_from_terms
-    need_C = dist.C0 is not None or getattr(observer, "needs_coriolis", False)
-    if observer is not None:
-        observer.reset(terms_at(y[:n], y[n:], need_C), y[n:])
-
-    def plant_input(j: int, qs: np.ndarray, vs: np.ndarray, tau: np.ndarray, C: np.ndarray | None = None):
-        """tau + C0(q, q') b(t_j) + d(t_j): what ABA takes (the M0 a part is added to q'')."""
-        u = tau
-        if b_half is not None:
-            u = u + (coriolis(qs, vs) if C is None else C) @ b_half[j]
-        if d_half is not None:
-            u = u + d_half[j]
-        return u
-
-    def derivative(j: int, qs: np.ndarray, vs: np.ndarray, u: np.ndarray, out: np.ndarray) -> None:
-        """out = d/dt (q, q') at (qs, vs) and time t_j, for the plant input u."""
-        out[:n] = vs
-        if a_half is not None:
-            np.add(forward(qs, vs, u), a_half[j], out=out[n:])
-        else:
-            out[n:] = forward(qs, vs, u)
-
-    later_stages = ((half, 1, 0), (half, 1, 1), (dt, 2, 2))  # (step, half-step index, previous stage)
+    plant.reset(q0, dq0)
+    controller.reset(plant.q, plant.dq)
+    measure = None
+    if sensing is not None:
+        sensing.reset(plant.q, plant.dq)
+        measure = sensing.measure
+    ctrl_step, plant_step = controller._step, plant.step  # the controller's step without input checks
+    last_f = _f_of_step(plant, controller, measure is not None)
+    values = controller.last
+    xd, e1, e2, kq, f_hat = values.xd, values.e1, values.e2, values.kq, values.f_hat
+    e1_seen = e1 if measure is None else np.full(controller.n, np.nan)  # the true e1 with sensing
     wall0 = time.perf_counter()
     last = -1
     try:
         with np.errstate(all="ignore"):  # non-finite values are detected and reported below
             for k in range(steps + 1):
-                if k - base >= _CHUNK:  # the next chunk of signal rows: steps k.., half steps 2k..
-                    base = k
-                    xd, dxd, ddxd, kq, dkq, ddkq = (list(a[base:base + _CHUNK]) for a in grid)
-                    a_half, b_half, d_half = (None if a is None else list(a[2 * base:2 * base + 2 * _CHUNK + 1])
-                                              for a in halves)
-                i = k - base
-                q, dq = y[:n], y[n:]
-                terms = terms_at(q, dq, need_C)
-                v = virtual(q, dq, xd[i], dxd[i], ddxd[i], kq[i], dkq[i], ddkq[i])
-                f_hat = observer.estimate(terms, dq) if observer is not None else zeros
-                tau = torque(terms.M, terms.nle, v, f_hat)
-
-                # the plant's input over the first RK4 stage, and the disturbance acting at t_k
-                j0 = 2 * i  # the half-step row of t_k in this chunk
-                u0 = plant_input(j0, q, dq, tau, terms.C)
-                f = u0 - tau if u0 is not tau else zeros
-                if a_half is not None:
-                    f = f + terms.M @ a_half[j0]
-
-                log_q[k] = q
-                log_dq[k] = dq
-                log_e2[k] = v.e2
-                log_tau[k] = tau
-                log_f[k] = f
-                log_fhat[k] = f_hat
+                t = k * dt
+                q, dq = plant.q, plant.dq
+                tau = ctrl_step(t, q, dq) if measure is None else ctrl_step(t, *measure(q, dq))
+                if fast_log is not None:
+                    fast_log(k, q, dq, plant_step(t, tau))
+                else:
+                    log_q[k] = q
+                    log_dq[k] = dq
+                    log_qd[k] = xd
+                    log_kq[k] = kq
+                    log_e2[k] = e2
+                    log_tau[k] = tau
+                    log_fhat[k] = f_hat
+                    if log_cmd is not None:
+                        log_cmd[k] = tau_cmd
+                    log_f[k] = last_f(plant_step(t, tau), tau, q, dq)
                 last = k
+                if measure is not None:
+                    np.subtract(q, xd, e1_seen)
                 for cb_ in callbacks:
-                    cb_(k, k * dt, q, xd[i], v.e1, kq[i])
+                    cb_(k, t, log_q[k], xd, e1_seen, kq)
 
-                if not v.u2max < 1.0:  # a breach, or a non-finite state
-                    ratio = np.abs(v.e1) / kq[i]
+                u2 = controller._u2max if measure is None else _true_u2(controller, e1_seen, t, k)
+                if not u2 < 1.0:  # a breach, or a non-finite state
+                    ratio = np.abs(e1_seen) / kq
                     if np.isfinite(ratio).all():
                         jb = int(np.argmax(ratio))
-                        breach = ConstraintBreach(t=k * dt, step=k, joint=res.joint_names[jb],
-                                                  e1=float(v.e1[jb]), k_q=float(kq[i][jb]))
+                        breach = ConstraintBreach(t=t, step=k, joint=res.joint_names[jb],
+                                                  e1=float(e1_seen[jb]), k_q=float(kq[jb]),
+                                                  limit=_crossed(controller, jb))
                         if enforce:
                             raise breach
                         if res.first_breach is None:
                             res.first_breach = breach
                     else:
                         _raise_non_finite(res, k, dt)
-                if k == steps:
-                    if not math.isfinite(tau.sum() + dq.sum()):
-                        _raise_non_finite(res, k, dt)
-                    break
-
-                if observer is not None:
-                    observer.advance(tau, dt)
-                # RK4 over [t_k, t_k + dt] with tau held; stage 1 reuses C0 at (q_k, q'_k)
-                derivative(j0, q, dq, u0, K[0])
-                for h_step, dj, prev in later_stages:
-                    ys = y + h_step * K[prev]
-                    qs, vs = ys[:n], ys[n:]
-                    derivative(j0 + dj, qs, vs, plant_input(j0 + dj, qs, vs, tau), K[prev + 1])
-                y = y + weights @ K
+                if k == steps and not math.isfinite(tau.sum() + dq.sum()):
+                    _raise_non_finite(res, k, dt)
     except SimulationError as failure:
         res.failure = failure
     except KeyboardInterrupt:
@@ -195,13 +148,73 @@ def simulate(
         res.failure = Interrupted(f"interrupted at t = {t_stop:.6g} s (step {last})", t=t_stop, step=last)
     finally:
         res.wall_time_s = time.perf_counter() - wall0
+        if fast_log is not None:
+            fast_log.close()  # the result's arrays become contiguous copies of the logged rows
         res.truncate(last + 1)
-        np.subtract(res.q, res.qd, out=res.e1)  # e1 = q - x_d, the same operation as in the loop
+        np.subtract(res.q, res.qd, out=res.e1)  # e1 = q - x_d, the same operation as in the controller
+        if controller.limits is not None:
+            _log_limits(res, controller)
         for cb_ in callbacks:
             close = getattr(cb_, "close", None)
             if close is not None:
                 close()
     return res
+
+
+FOfStep = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def _f_of_step(plant: Plant, controller: Controller, measured: bool = False) -> FOfStep:
+    """f of the step just taken, from (q'' at its start, tau, the true q and q' there): see the
+    module docstring. `measured`: the controller saw another state (its terms do not serve)."""
+    exact = getattr(plant, "disturbance_torque", None)
+    if exact is not None and getattr(plant, "model", None) is controller.model:
+        if measured:
+            return lambda ddq, tau, q, dq: exact()
+        return lambda ddq, tau, q, dq: exact(controller.terms.M)  # type: ignore[union-attr]
+    if measured:
+        rnea = controller.model.inverse_dynamics  # M0 q'' + C0 q' + G0 at the true state
+        return lambda ddq, tau, q, dq: rnea(q, dq, ddq) - tau
+
+    def lumped(ddq: np.ndarray, tau: np.ndarray, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        terms = controller.terms  # the nominal model at the state the controller saw (the true one)
+        assert terms is not None  # set by the step just taken
+        return np.dot(terms.M, ddq) + terms.nle - tau
+
+    return lumped
+
+
+def _true_u2(controller: Controller, e1: np.ndarray, t: float, k: int) -> float:
+    """max_j (e1_j / k_q,j)^2 of the true error; a SimulationError when the controller's
+    measured error has left the bound (its u2max >= 1) while the true one is inside."""
+    kq = controller.last.kq
+    u2 = float(np.max(np.square(e1 / kq)))
+    if u2 < 1.0 and not controller._u2max < 1.0:
+        seen = controller.last.e1
+        j = int(np.argmax(np.abs(seen) / kq))
+        raise SimulationError(
+            f"at t = {t:.6g} s (step {k}) the measured error of joint {controller.joint_names[j]} left the bound "
+            f"(|e1| = {abs(seen[j]):.6g} >= k_q = {kq[j]:.6g} as measured, {abs(e1[j]):.6g} true): the barrier "
+            "is not defined there; the sensing noise or delay is too large for this bound", t=t, step=k)
+    return u2
+
+
+def _crossed(controller: Controller, j: int) -> tuple[str, float, float] | None:
+    """For asymmetric limits: which limit joint j crossed, its q and the limit [rad]."""
+    if controller.limits is None:
+        return None
+    v = controller.last
+    upper = v.e1[j] > 0.0
+    q = float(v.xd[j] + v.e1[j])
+    return ("upper", q, float(v.xd[j] + v.kq[j])) if upper else ("lower", q, float(v.xd[j] - v.kq[j]))
+
+
+def _log_limits(res: SimResult, controller: Controller) -> None:
+    """ka, kb (both sides of the bound) and the limits on the logged grid (computed once, after the run)."""
+    limits = controller.limits
+    sides = limits.sample_k(res.t, controller.reference.sample(res.t))  # type: ignore[union-attr]
+    lower, upper = limits.sample_limits(res.t)  # type: ignore[union-attr]
+    res.ka, res.kb, res.lower, res.upper = sides.ka, sides.kb, lower.value, upper.value
 
 
 def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:
@@ -228,20 +241,19 @@ def run(
     barrier: str | None = None,
     stop_on_breach: bool = True,
 ) -> SimResult:
-    """Simulate a loaded scenario (optionally under another barrier)."""
+    """Simulate a loaded scenario (optionally under another barrier) on its plant
+    (scenario.make_plant: Pinocchio or MuJoCo), through its sensing stage if it has one."""
     _check_scenario(scenario)
-    plant = Plant(scenario.robot, scenario.q0, scenario.dq0, scenario.disturbance)
     return simulate(
-        plant,
-        scenario.make_controller(barrier),
-        scenario.reference,
-        scenario.bound,
+        scenario.make_plant(),
+        Controller.from_scenario(scenario, barrier),
+        q0=scenario.q0,
+        dq0=scenario.dq0,
         duration=scenario.duration,
-        dt=scenario.dt,
-        observer=scenario.make_observer(),
         callbacks=callbacks,
         stop_on_breach=stop_on_breach,
         name=scenario.name,
+        sensing=scenario.make_sensing(),
     )
 
 
@@ -257,39 +269,20 @@ def _check_scenario(scenario: object) -> None:
                              key="run")
 
 
-def _check_run_args(plant, controller, reference, bound, duration, dt, observer, callbacks) -> None:
-    """simulate()'s arguments, checked once before the loop: types, one size n for every
-    per-joint value, a finite initial state, 0 < dt <= duration, a whole number of steps."""
-    from .model import RobotModel
-
-    if not isinstance(plant, Plant) or not isinstance(plant.model, RobotModel):
-        raise InputTypeError(f"expected a Plant(model, q0, dq0, disturbance), got {type(plant).__name__}", key="plant")
-    n = plant.model.n
-    per_joint(plant.q0, "Plant.q0", n=n, positive=False)
-    per_joint(plant.dq0, "Plant.dq0", n=n, positive=False)
-    if not isinstance(plant.disturbance, Disturbance):
-        raise InputTypeError(f"expected a Disturbance, got {type(plant.disturbance).__name__}", key="Plant.disturbance")
-    for key, value, cls in (("controller", controller, BLFController), ("reference", reference, Sinusoid),
-                            ("bound", bound, Bound)):
-        if not isinstance(value, cls):
-            raise InputTypeError(f"expected a {cls.__name__}, got {type(value).__name__}", key=key)
-    sizes = {"controller.k1": controller.k1.size, "reference": reference.n, "bound.k_c": bound.k_c.n}
-    dist = plant.disturbance
-    for k in ("M0", "C0", "torque"):
-        if getattr(dist, k) is not None:
-            sizes[f"disturbance.{k}"] = getattr(dist, k).n
-    if observer is not None:
-        if not all(callable(getattr(observer, m, None)) for m in ("reset", "estimate", "advance")):
-            raise InputTypeError(f"expected an observer (reset, estimate, advance), got {type(observer).__name__}",
-                                 key="observer")
-        kf = getattr(observer, "kf", None)
-        if kf is not None:
-            sizes["observer.kf"] = np.size(kf)
-    for key, size in sizes.items():
-        if size != n:
-            raise ScenarioError(f"has {size} joints, the robot {n}", key=key)
+def _check_run_args(plant, controller, q0, dq0, duration, callbacks, sensing=None) -> None:
+    """simulate()'s arguments, checked once before the loop: types, one size n for the initial
+    state, a finite initial state, 0 < dt <= duration, a whole number of steps."""
+    if not isinstance(controller, Controller):
+        raise InputTypeError(f"expected a Controller (blf_pin.Controller.from_scenario(scenario)), got "
+                             f"{type(controller).__name__}", key="controller")
+    if not all(callable(getattr(plant, m, None)) for m in ("reset", "step")) or not hasattr(plant, "dt"):
+        raise InputTypeError(f"expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got {type(plant).__name__}",
+                             key="plant")
+    n = len(controller.joint_names)
+    per_joint(q0, "q0", n=n, positive=False)
+    per_joint(dq0, "dq0", n=n, positive=False)
     duration = number(duration, "duration", positive=True)
-    dt = number(dt, "dt", positive=True)
+    dt = controller.dt
     if dt > duration:
         raise ScenarioError(f"must not exceed duration = {duration:g} s, got {dt:g}", key="dt")
     ratio = duration / dt
@@ -299,3 +292,6 @@ def _check_run_args(plant, controller, reference, bound, duration, dt, observer,
         raise ScenarioError(f"duration = {duration:g} s is not a whole number of steps of {dt:g} s", key="dt")
     if isinstance(callbacks, (str, bytes)) or not all(callable(cb) for cb in callbacks):
         raise InputTypeError("expected a sequence of callables cb(step, t, q, x_d, e1, k_q)", key="callbacks")
+    if sensing is not None and not (callable(getattr(sensing, "reset", None))
+                                    and callable(getattr(sensing, "measure", None))):
+        raise InputTypeError(f"expected a Sensing (reset, measure), got {type(sensing).__name__}", key="sensing")

@@ -16,7 +16,7 @@ def test_paper_cases_complete_with_the_bound_held(paper_results, case):
     assert r.completed and r.failure is None
     assert r.steps == 20001
     assert r.constraint_satisfied
-    assert np.max(r.e1_over_kq()) < 1.0
+    assert np.max(r.e1_over_kq) < 1.0
     assert np.all(np.isfinite(r.tau))
 
 
@@ -25,8 +25,8 @@ def test_bound_is_tight_but_held_at_the_start(paper_results, case):
     # joint 2 starts at e1 = -0.09 against k_q = 0.1 (DESIGN.md section 2): 90% of the bound,
     # and the barrier keeps it from growing.
     r = paper_results[case]
-    assert r.e1_over_kq()[0, 1] == pytest.approx(0.9, abs=1e-12)
-    assert np.max(r.e1_over_kq()[:, 1]) <= 0.9 + 1e-9
+    assert r.e1_over_kq[0, 1] == pytest.approx(0.9, abs=1e-12)
+    assert np.max(r.e1_over_kq[:, 1]) <= 0.9 + 1e-9
 
 
 @pytest.mark.parametrize(("case", "ratio"), [(1, 0.05), (2, 0.02), (3, 0.02)])
@@ -111,22 +111,20 @@ def test_zoh_run_reproduces_the_continuous_loop(paper_results, case):
 
 
 def test_signal_rows_listed_by_chunks_give_the_same_run(monkeypatch):
-    # The loop lists signal rows a chunk of steps at a time (to bound memory on long runs);
-    # chunk boundaries every 7 steps must not change a single bit of the result.
-    import importlib
-
-    from blf_pin import run
+    # The controller and the plant tabulate signal rows a chunk of steps at a time (to bound
+    # memory on long runs); chunk boundaries every 7 steps must not change a single bit.
+    from blf_pin import run, signals
     from blf_pin.scenario import read_yaml, scenario_from_dict
 
-    sim = importlib.import_module("blf_pin.simulate")
     data = read_yaml(SCENARIOS / "paper_case2.yaml")
     data["duration"] = 0.5
     data["disturbance"]["torque"] = {"offset": 0.1, "amplitude": 0.2, "frequency": 3.0}  # every kind of half-step row
     s = scenario_from_dict(data, base_dir=SCENARIOS)
     whole = run(s)
-    monkeypatch.setattr(sim, "_CHUNK", 7)
+    monkeypatch.setattr(signals, "_CHUNK", 7)
+    monkeypatch.setattr(signals, "_FIRST_CHUNK", 7)
     chunked = run(s)
-    for name in ("q", "dq", "e1", "e2", "tau", "f", "fhat"):
+    for name in ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat"):
         np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
 
 
@@ -148,10 +146,10 @@ def test_the_barrier_is_what_holds_the_bound():
     none = run(s, barrier="quadratic", stop_on_breach=False)
     assert none.completed and none.first_breach is not None
     assert none.first_breach.joint == "joint1" and none.first_breach.t == pytest.approx(2.275, abs=0.01)
-    assert np.max(none.e1_over_kq()[:, 0]) > 1.05  # beyond the bound, not a rounding-level crossing
+    assert np.max(none.e1_over_kq[:, 0]) > 1.05  # beyond the bound, not a rounding-level crossing
     held = run(s)
     assert held.completed and held.failure is None and held.constraint_satisfied
-    assert np.max(held.e1_over_kq()[:, 0]) < 0.99  # measured 0.941 over these 2.5 s
+    assert np.max(held.e1_over_kq[:, 0]) < 0.99  # measured 0.941 over these 2.5 s
     # the barrier pushed back: by t = 2.5 s joint 1's error is 0.012 rad (17 % of k_q) smaller
     assert np.max(np.abs(held.e1[:, 0] - none.e1[:, 0])) > 0.005
 
