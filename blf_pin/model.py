@@ -343,12 +343,11 @@ class RobotModel:
     def bound_calls(self) -> BoundCalls:
         """CRBA, RNEA's C0 q' + G0, ABA and velocity_product_acceleration as functions of the
         state only, bound to this model's data (functools.partial: the methods' calls without
-        their Python frame, for compiled loops, blf_pin.fast). CRBA is the mirroring method on
-        builds that leave the lower triangle unfilled."""
+        their Python frame, for compiled loops, blf_pin.fast). pin.crba's result is the whole
+        symmetric M0 (see _crba)."""
         m, d = self.model, self.data
         nog_m, nog_d = self._gravity_free()
-        crba = self._crba if self._mirror else partial(pin.crba, m, d)
-        return BoundCalls(crba, partial(pin.nonLinearEffects, m, d), partial(pin.aba, m, d),
+        return BoundCalls(partial(pin.crba, m, d), partial(pin.nonLinearEffects, m, d), partial(pin.aba, m, d),
                           partial(_aba_zero_tau, nog_m, nog_d, self._zero))
 
     def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:

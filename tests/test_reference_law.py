@@ -122,3 +122,21 @@ def test_fast_bound_is_the_reference_loop(fast_bound_run):
     assert np.max(np.abs(ref.kq1_term)) > 0.05  # rad/s^2 (measured 0.093)
     assert np.max(np.abs(ref.kq2_term)) > 0.05  # (measured 0.237)
     _compare(r, ref, "fast_bound")
+
+
+@pytest.mark.parametrize("case", [2, 3, "fast_bound"])
+def test_the_compiled_path_is_the_reference_loop_too(case):
+    # The suite runs the numpy path (tests/conftest.py); with numba, `blf-pin run` takes the
+    # compiled one (blf_pin.fast). It is held to the same independent reference and tolerances.
+    from blf_pin import fast
+
+    if not fast.AVAILABLE:
+        pytest.skip("numba is not installed (blf-pin[fast]): there is no compiled path to test")
+    data = fast_bound() if case == "fast_bound" else read_scenario(SCENARIOS / f"paper_case{case}.yaml")
+    data["duration"] = HORIZON
+    previous = fast.use(True)
+    try:
+        r = run(scenario_from_dict(data, base_dir=SCENARIOS))
+    finally:
+        fast.use(previous)
+    _compare(r, sampled_data_loop(data), f"case {case}, compiled")

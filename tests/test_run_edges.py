@@ -119,11 +119,11 @@ def test_simulate_defaults_and_a_barrier_that_does_not_enforce():
     # simulate() (the lower-level API) stops at a breach by default and names nothing; the
     # quadratic law never stops at a breach, whatever stop_on_breach says (it does not enforce
     # the bound): it records the first and runs on
-    from blf_pin import Plant, simulate
+    from blf_pin import Controller, PinocchioPlant, simulate
 
     s = _case2(dt=0.01, duration=0.3)
-    r = simulate(Plant(s.robot, s.q0, s.dq0, s.disturbance), s.make_controller(), s.reference, s.bound,
-                 duration=s.duration, dt=s.dt, observer=s.make_observer())
+    r = simulate(PinocchioPlant(s.robot, s.dt, s.disturbance), Controller.from_scenario(s), q0=s.q0, dq0=s.dq0,
+                 duration=s.duration)
     assert isinstance(r.failure, ConstraintBreach) and r.name == ""
     quad = run(s, barrier="quadratic")
     assert quad.first_breach is not None and not isinstance(quad.failure, ConstraintBreach)
