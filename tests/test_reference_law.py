@@ -128,10 +128,14 @@ def test_fast_bound_is_the_reference_loop(fast_bound_run):
 def test_the_compiled_path_is_the_reference_loop_too(case):
     # The suite runs the numpy path (tests/conftest.py); with numba, `blf-pin run` takes the
     # compiled one (blf_pin.fast). It is held to the same independent reference and tolerances.
+    import os
+
     from blf_pin import fast
 
     if not fast.AVAILABLE:
         pytest.skip("numba is not installed (blf-pin[fast]): there is no compiled path to test")
+    if os.environ.get("MUTANT_UNDER_TEST"):
+        pytest.skip("make mutate mutates the numpy path; the compiled one is not what is tested there")
     data = fast_bound() if case == "fast_bound" else read_scenario(SCENARIOS / f"paper_case{case}.yaml")
     data["duration"] = HORIZON
     previous = fast.use(True)
