@@ -104,12 +104,8 @@ class RobotModel:
         self.locked: dict[str, float] = {}  # joints removed by from_urdf(lock=...) -> their value [rad or m]
         self.joints: tuple[JointInfo, ...] = tuple(self._joint_info(j) for j in range(1, model.njoints))
         self._zero = np.zeros(self.n)
-        # Pinocchio's CRBA fills the upper triangle of data.M; some builds' bindings mirror it.
-        # Check once, so that _crba mirrors it only where needed.
+        # M0 finite and positive definite at the neutral configuration and at a generic one
         q = pin.neutral(model) + np.linspace(0.2, 0.9, self.n)
-        M = pin.crba(model, self.data, q)
-        self._mirror = not np.array_equal(M, M.T)
-        self._lower = np.tril_indices(self.n, -1)
         for q_check in (pin.neutral(model), q):
             self._check_mass_matrix(q_check)
 
@@ -268,12 +264,10 @@ class RobotModel:
             return np.array(self._crba(*self._checked("mass_matrix", q=q)))
 
     def _crba(self, q: np.ndarray) -> np.ndarray:
-        """CRBA, with the lower triangle mirrored where this Pinocchio build leaves it unfilled."""
-        M = pin.crba(self.model, self.data, q)
-        if self._mirror:
-            M = M.copy()
-            M[self._lower] = M.T[self._lower]
-        return M
+        """CRBA. Pinocchio's C++ fills the upper triangle of data.M; its Python binding (pin >= 4,
+        the declared dependency) returns the full symmetric matrix (tests/test_model.py checks it
+        on three arms, exactly)."""
+        return pin.crba(self.model, self.data, q)
 
     def dynamics_terms(self, q: np.ndarray, dq: np.ndarray, coriolis: bool = True) -> DynamicsTerms:
         """M0 (CRBA), C0 q' + G0 (RNEA) and, if asked, C0 (computeCoriolisMatrix) at (q, q').
@@ -349,12 +343,11 @@ class RobotModel:
     def bound_calls(self) -> BoundCalls:
         """CRBA, RNEA's C0 q' + G0, ABA and velocity_product_acceleration as functions of the
         state only, bound to this model's data (functools.partial: the methods' calls without
-        their Python frame, for compiled loops, blf_pin.fast). CRBA is the mirroring method on
-        builds that leave the lower triangle unfilled."""
+        their Python frame, for compiled loops, blf_pin.fast). pin.crba's result is the whole
+        symmetric M0 (see _crba)."""
         m, d = self.model, self.data
         nog_m, nog_d = self._gravity_free()
-        crba = self._crba if self._mirror else partial(pin.crba, m, d)
-        return BoundCalls(crba, partial(pin.nonLinearEffects, m, d), partial(pin.aba, m, d),
+        return BoundCalls(partial(pin.crba, m, d), partial(pin.nonLinearEffects, m, d), partial(pin.aba, m, d),
                           partial(_aba_zero_tau, nog_m, nog_d, self._zero))
 
     def momentum(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
