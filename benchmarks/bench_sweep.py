@@ -12,8 +12,8 @@ panda_tracking, each measured N times in this one process, medians printed:
 - batched, 2 threads: the same with abaInParallel / rneaInParallel on 2 OpenMP threads;
 - batched, 2 processes: two processes each simulating B runs at once (what `--jobs 2` does).
 
---memory runs a sweep of short runs (0.002 s, 3 steps each: the cost is the per-run validation) per size in a fresh process, on
-this process (jobs = 1), and prints the peak traced memory minus the memory its table holds
+--memory runs a sweep of short runs (0.002 s, 3 steps each: the cost is the per-run validation) per size in a fresh
+process, on this process (jobs = 1), and prints the peak traced memory minus the memory its table holds
 at the end: the sweep's working memory, which must not grow with the number of runs.
 Machines are shared and noisy: compare medians and ratios from one run.
 """

@@ -222,7 +222,8 @@ class _Batch:
 
     def _rnea(self, Q, V, A, R, dyn=None) -> None:
         m, Ba, n = Q.shape
-        (dyn or self.dyn).rnea_into(Q.reshape(m * Ba, n), V.reshape(m * Ba, n), A.reshape(m * Ba, n), R.reshape(m * Ba, n))
+        shape = (m * Ba, n)
+        (dyn or self.dyn).rnea_into(Q.reshape(shape), V.reshape(shape), A.reshape(shape), R.reshape(shape))
 
     def _cbb(self, q: np.ndarray, hb: np.ndarray) -> np.ndarray:
         """c(q; hb, hb) = C0(q, hb) hb = RNEA(q, hb, 0) without gravity, per row [N m]."""
@@ -251,7 +252,7 @@ class _Batch:
     # ------------------------------------------------------------- the loop
     def run(self) -> list[RunSummary]:
         wall0 = time.perf_counter()
-        n, dt, steps = self.n, self.dt, self.steps
+        dt, steps = self.dt, self.steps
         self._alloc(self.B)
         dyn, law, obs = self.dyn, self.law, self.observer
         # reset: the observer's delta(0) from M0(q0) q'0
