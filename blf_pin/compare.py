@@ -47,7 +47,6 @@ import os
 import signal
 import warnings
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -66,6 +65,7 @@ from .exceptions import (
 )
 from .result import SimResult
 from .saturation import SATURATION_MODES
+from .workers import WorkerPool
 
 if TYPE_CHECKING:
     from .scenario import Scenario
@@ -251,6 +251,10 @@ def _run_task(task: _Task) -> SimResult:
     return _run_loaded(scenario, task)
 
 
+def _run_indexed(item: tuple[int, _Task]) -> SimResult:
+    return _run_task(item[1])
+
+
 def _run_loaded(scenario: Scenario, task: _Task) -> SimResult:
     from .simulate import run
 
@@ -309,26 +313,6 @@ def _worker_init(parent: int) -> None:
         os._exit(1)
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the worker processes now (SIGTERM, then SIGKILL)."""
-    terminate = getattr(pool, "terminate_workers", None)  # Python >= 3.14
-    if terminate is not None:
-        pool.shutdown(wait=False, cancel_futures=True)
-        terminate()
-        return
-    processes = list((getattr(pool, "_processes", None) or {}).values())  # before shutdown() forgets them
-    pool.shutdown(wait=False, cancel_futures=True)
-    for p in processes:
-        with contextlib.suppress(OSError, ValueError):
-            p.terminate()
-    for p in processes:
-        with contextlib.suppress(OSError, ValueError, AssertionError):
-            p.join(1.0)
-            if p.is_alive():
-                p.kill()
-                p.join(1.0)
-
-
 def _worker_failure(scenario: Scenario, task: _Task, error: BaseException) -> SimResult:
     """The result of a barrier whose worker failed for a reason other than the run itself
     (killed, out of memory, a bug): no step, and the failure in one line."""
@@ -343,23 +327,15 @@ def _worker_failure(scenario: Scenario, task: _Task, error: BaseException) -> Si
 def _run_parallel(scenario: Scenario, tasks: list[_Task], workers: int,
                   on_done: Callable[[str, SimResult], None] | None) -> list[SimResult]:
     results: list[SimResult | None] = [None] * len(tasks)
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_worker_init, initargs=(os.getpid(),))
-    try:
-        futures = {pool.submit(_run_task, task): i for i, task in enumerate(tasks)}
-        for future in as_completed(futures):
-            i = futures[future]
-            try:
-                results[i] = future.result()
-            except (ScenarioError, ModelError):  # e.g. the scenario file changed: bad input
-                raise
-            except Exception as error:  # noqa: BLE001 - a worker that died or failed: one line, not a traceback
-                results[i] = _worker_failure(scenario, tasks[i], error)
+    with WorkerPool(workers, initializer=_worker_init, initargs=(os.getpid(),)) as pool:  # an error stops them
+        for (i, _), result, error in pool.map_unordered(_run_indexed, list(enumerate(tasks))):
+            if isinstance(error, (ScenarioError, ModelError)):  # e.g. the scenario file changed: bad input
+                raise error
+            if isinstance(error, KeyboardInterrupt):
+                raise KeyboardInterrupt
+            results[i] = result if error is None else _worker_failure(scenario, tasks[i], error)
             if on_done is not None:
                 on_done(tasks[i].label or tasks[i].barrier, results[i])  # type: ignore[arg-type]
-    except BaseException:
-        _stop_workers(pool)
-        raise
-    pool.shutdown(wait=True)
     return results  # type: ignore[return-value]
 
 

@@ -5,12 +5,12 @@ Every backend has one method that matters,
     execute(chunks: Iterable[Chunk]) -> Iterator[(Chunk, rows)]
 
 which runs `engine.run_chunk` on each chunk and yields each chunk with its rows as soon as
-it finishes (in any order). It takes chunks lazily and keeps at most two per worker in
-flight, so a sweep of 10^5 runs is never listed at once. `close(abort=True)` (Ctrl-C or an
+it finishes (in any order). It takes chunks lazily and keeps at most one (Processes) or two
+(Dask) per worker in flight, so a sweep of 10^5 runs is never listed at once. `close(abort=True)` (Ctrl-C or an
 error) drops the chunks not finished; what was yielded has been written by then.
 
 - `Serial`: this process, one chunk after another (jobs = 1, and the reference).
-- `Processes(jobs)`: a ProcessPoolExecutor; workers ignore Ctrl-C (the main process stops
+- `Processes(jobs)`: `blf_pin.workers.WorkerPool`; workers ignore Ctrl-C (the main process stops
   them), so an interrupted sweep prints no worker tracebacks.
 - `Dask(address)`: a distributed scheduler at ADDRESS, or `Dask(None, workers=N)`, a
   LocalCluster of N single-threaded worker processes on 127.0.0.1 without a dashboard.
@@ -25,11 +25,10 @@ import shutil
 import signal
 import tempfile
 from collections.abc import Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Protocol
 
 from ..exceptions import BlfError, ScenarioError
+from ..workers import WorkerDied, WorkerPool
 from .engine import Chunk, run_chunk, warm_up
 
 Rows = list[dict[str, Any]]
@@ -71,48 +70,31 @@ def _ignore_sigint() -> None:
 
 
 class Processes:
-    """Chunks in `jobs` local worker processes."""
+    """Chunks in `jobs` local worker processes (blf_pin.workers: a killed worker never hangs us)."""
 
     def __init__(self, jobs: int) -> None:
         self.workers = jobs
         self.description = f"{jobs} local processes"
-        self._pool: ProcessPoolExecutor | None = None
+        self._pool: WorkerPool | None = None
 
     def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]:
-        self._pool = pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
-        pending: dict[Any, Chunk] = {}
-        todo = iter(chunks)
-
-        def refill() -> None:
-            while len(pending) < 2 * self.workers:
-                chunk = next(todo, None)
-                if chunk is None:
-                    return
-                pending[pool.submit(run_chunk, chunk)] = chunk
-
-        refill()
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                chunk = pending.pop(future)
-                try:
-                    rows = future.result()
-                except BrokenProcessPool:
-                    raise WorkerLost(f"a worker process died while running runs {_span(chunk)}; the table keeps "
-                                     "the chunks that finished (--resume runs the rest)") from None
-                yield chunk, rows
-            refill()
+        self._pool = pool = WorkerPool(self.workers, initializer=_ignore_sigint)
+        for chunk, rows, error in pool.map_unordered(run_chunk, chunks):
+            if isinstance(error, WorkerDied):
+                raise WorkerLost(f"a worker process died while running runs {_span(chunk)}; the table keeps "
+                                 "the chunks that finished (--resume runs the rest)") from None
+            if error is not None:
+                raise error
+            yield chunk, rows
 
     def close(self, abort: bool = False) -> None:
         pool, self._pool = self._pool, None
         if pool is None:
             return
         if abort:
-            pool.shutdown(wait=False, cancel_futures=True)
-            # stop the chunks already running (the executor has no public way to)
-            for process in list((getattr(pool, "_processes", None) or {}).values()):
-                process.terminate()
-        pool.shutdown(wait=True)
+            pool.stop()  # the chunks running too
+        else:
+            pool.close()
 
 
 class Dask:

@@ -1,0 +1,154 @@
+"""Local worker processes with one pipe each, and no thread in this process.
+
+`concurrent.futures.ProcessPoolExecutor` reads every result through one queue in a manager
+thread, and this process holds that queue's writing end too: a worker killed while it sends
+a result (as stopping a comparison or a sweep kills them) leaves the thread waiting for the
+rest of the message forever, and the interpreter waits for the thread at exit (the command
+hung after SIGTERM, about one time in six). Here each worker has its own pipe, this process
+closes the worker's end after the start, and the main thread waits on the pipes itself: a
+dead worker is an end of file on its pipe, never a wait, and stopping is killing the workers.
+
+    with WorkerPool(2, initializer=init) as pool:
+        for item, value, error in pool.map_unordered(fn, items):
+            ...  # error: the exception fn raised in the worker, or WorkerDied
+
+A worker takes the next item only when it has sent its result (one item in flight per
+worker), so neither side ever blocks writing to a full pipe. `fn`, the items and the
+results are pickled: module-level functions and plain data.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import pickle
+from collections.abc import Callable, Iterable, Iterator
+from multiprocessing.connection import Connection, wait
+from typing import Any
+
+
+class WorkerDied(RuntimeError):
+    """A worker process ended (killed, out of memory, os._exit) before it sent its result."""
+
+
+def _serve(conn: Connection, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
+    """The worker: run each (fn, item) received and send back (True, value) or (False, error)."""
+    if initializer is not None:
+        initializer(*initargs)
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):
+            return
+        if message is None:
+            return
+        fn, item = message
+        try:
+            reply = (True, fn(item))
+        except BaseException as error:  # noqa: BLE001 - the caller decides what an error means
+            reply = (False, error)
+        try:
+            data = pickle.dumps(reply, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception as error:  # noqa: BLE001 - e.g. an exception that does not pickle
+            data = pickle.dumps((False, RuntimeError(f"{type(error).__name__}: {error} (sending {reply[1]!r:.200})")))
+        try:
+            conn.send_bytes(data)
+        except (BrokenPipeError, OSError):
+            return
+
+
+class WorkerPool:
+    """`workers` processes started on the first `map_unordered`; `stop()` kills them now."""
+
+    def __init__(self, workers: int, initializer: Callable[..., None] | None = None,
+                 initargs: tuple[Any, ...] = ()) -> None:
+        if workers < 1:
+            raise ValueError(f"expected at least one worker, got {workers}")
+        self.workers = workers
+        self._initializer = initializer
+        self._initargs = initargs
+        self._processes: list[multiprocessing.process.BaseProcess] = []
+        self._conns: list[Connection] = []
+
+    def _start(self) -> None:
+        ctx = multiprocessing.get_context()
+        for _ in range(self.workers):
+            ours, theirs = ctx.Pipe(duplex=True)
+            process = ctx.Process(target=_serve, args=(theirs, self._initializer, self._initargs), daemon=True)
+            process.start()
+            theirs.close()  # the worker's end lives only in the worker: its death is our end of file
+            self._processes.append(process)
+            self._conns.append(ours)
+
+    def map_unordered(self, fn: Callable[[Any], Any],
+                      items: Iterable[Any]) -> Iterator[tuple[Any, Any, BaseException | None]]:
+        """(item, value, None) or (item, None, error) for each item, as each finishes; items are
+        taken lazily, one per idle worker."""
+        if not self._processes:
+            self._start()
+        todo = iter(items)
+        busy: dict[Connection, Any] = {}  # connection -> its item
+        idle = list(self._conns)
+        exhausted = False
+        while True:
+            while idle and not exhausted:
+                item = next(todo, _END)
+                if item is _END:
+                    exhausted = True
+                    break
+                conn = idle.pop()
+                conn.send((fn, item))
+                busy[conn] = item
+            if not busy:
+                return
+            for conn in wait(list(busy)):
+                item = busy.pop(conn)  # type: ignore[call-overload]
+                try:
+                    ok, value = conn.recv()  # type: ignore[union-attr]
+                except (EOFError, OSError):
+                    self._conns.remove(conn)  # type: ignore[arg-type]
+                    conn.close()  # type: ignore[union-attr]
+                    yield item, None, WorkerDied("a worker process ended before it sent its result")
+                    if not self._conns:  # every worker died: the rest cannot run
+                        for rest in list(busy.values()) + list(todo):
+                            yield rest, None, WorkerDied("no worker process is left")
+                        return
+                    continue
+                idle.append(conn)  # type: ignore[arg-type]
+                yield (item, value, None) if ok else (item, None, value)
+
+    def close(self) -> None:
+        """Let the workers end (they are idle between items), then reap them."""
+        for conn in self._conns:
+            try:
+                conn.send(None)
+            except OSError:
+                pass
+        for process in self._processes:
+            process.join(2.0)
+        self.stop()
+
+    def stop(self) -> None:
+        """End every worker now: SIGTERM, then SIGKILL after 1 s; close the pipes."""
+        for process in self._processes:
+            if process.is_alive():
+                process.terminate()
+        for process in self._processes:
+            process.join(1.0)
+            if process.is_alive():
+                process.kill()
+                process.join(1.0)
+        for conn in self._conns:
+            conn.close()
+        self._processes, self._conns = [], []
+
+    def __enter__(self) -> WorkerPool:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, *_: object) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.stop()
+
+
+_END = object()
