@@ -11,6 +11,7 @@ from reference import SCENARIOS
 from reference_law import read_scenario
 
 from blf_pin import (
+    BLFController,
     ConstraintBreach,
     InputTypeError,
     Interrupted,
@@ -19,6 +20,7 @@ from blf_pin import (
     SimulationError,
     run,
 )
+from blf_pin.barrier import make_barrier
 from blf_pin.observer import MomentumObserver
 from blf_pin.scenario import scenario_from_dict
 
@@ -91,10 +93,54 @@ def test_run_of_something_else_names_what_it_expects():
         run("scenarios/paper_case2.yaml")
 
 
-@pytest.mark.parametrize("cls", [NonlinearObserver, MomentumObserver])
-def test_an_observer_gain_that_is_not_positive_is_refused_by_name(cls):
-    with pytest.raises(ScenarioError, match=f"{cls.__name__}.kf"):
-        cls(np.array([20.0, -1.0]))
+@pytest.mark.parametrize(("make", "error", "message"), [
+    (lambda: NonlinearObserver(np.array([20.0, -1.0])), ScenarioError,
+     "NonlinearObserver.kf: must be finite and > 0, got -1.0 (entry 1)"),
+    (lambda: MomentumObserver(np.array([20.0, -1.0])), ScenarioError,
+     "MomentumObserver.kf: must be finite and > 0, got -1.0 (entry 1)"),
+    (lambda: BLFController([-1.0, 1.0], [20.0, 20.0]), ScenarioError,
+     "BLFController.k1: must be finite and > 0, got -1.0 (entry 0)"),
+    (lambda: BLFController([1.0, 1.0], [20.0, "x"]), InputTypeError, "BLFController.K2: expected numbers, got "),
+    (lambda: BLFController([1.0, 1.0], [20.0, 20.0], barrier="log"), InputTypeError,
+     "BLFController.barrier: expected a Barrier (e.g. blf_pin.make_barrier('improved_log')), got str"),
+    (lambda: make_barrier("nope"), ScenarioError,
+     "barrier: unknown barrier 'nope'; known: improved_log, log, tan, quadratic"),
+    (lambda: make_barrier(3), InputTypeError, "barrier: unknown barrier 3; known: improved_log, log, tan, quadratic"),
+    (lambda: make_barrier(["x"]), InputTypeError, "barrier: unknown barrier ['x']; known: "),
+], ids=["nonlinear_kf", "momentum_kf", "k1", "K2", "barrier_object", "barrier_name", "barrier_int", "barrier_list"])
+def test_wrong_parts_are_refused_naming_the_argument(make, error, message):
+    with pytest.raises(error) as info:
+        make()
+    assert type(info.value) is error and str(info.value).startswith(message), str(info.value)
+
+
+def test_eq33_for_many_runs_at_once_is_eq33_of_each():
+    # BLFController.torque_into takes (B, n) buffers and (B, n, n) mass matrices (DESIGN.md
+    # section 8): each row must be the single-run torque at its own state
+    from blf_pin.controller import LawBuffers
+
+    s = _case2(duration=0.05)
+    ctrl, model = s.make_controller(), s.robot
+    rng = np.random.default_rng(3)
+    B = 4
+    rows = []
+    for _ in range(B):
+        q, dq = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1, 1, 2)
+        v = ctrl.virtual(q, dq, q + rng.uniform(-0.05, 0.05, 2), rng.normal(size=2), rng.normal(size=2),
+                         np.array([0.1, 0.12]), np.array([0.05, -0.02]), np.array([0.01, 0.03]))
+        terms = model.dynamics_terms(q, dq, coriolis=False)
+        fhat = rng.normal(size=2)
+        rows.append((v, terms.M.copy(), terms.nle.copy(), fhat, ctrl.torque_from_terms(terms.M, terms.nle, v, fhat)))
+        u2 = ((v.e1 / np.array([0.1, 0.12])) ** 2).max()
+        assert v.u2max == pytest.approx(u2, rel=1e-15)
+    out = LawBuffers.full((B, 2))
+    assert all(a.shape == (B, 2) and np.isnan(a).all() for a in out)
+    for i, (v, *_) in enumerate(rows):
+        for name in ("e1", "de1", "alpha", "dalpha", "e2", "phi"):
+            getattr(out, name)[i] = getattr(v, name)
+    tau = ctrl.torque_into(out, np.array([r[1] for r in rows]), np.array([r[2] for r in rows]),
+                           np.array([r[3] for r in rows]))
+    np.testing.assert_allclose(tau, [r[4] for r in rows], rtol=0, atol=1e-12)
 
 
 def test_the_result_carries_the_runs_constants():
