@@ -219,3 +219,66 @@ def test_a_breach_names_the_joint_and_by_how_much():
     j = int(np.argmax(ratio))
     assert ratio[j] >= 1.0 and r.failure.joint == r.joint_names[j] == "joint2"  # joint 1 is inside (0.48)
     assert r.failure.e1 == pytest.approx(r.e1[k, j], rel=1e-12) and r.failure.k_q == pytest.approx(r.kq[k, j])
+
+
+def test_the_controllers_step_refuses_what_it_cannot_use_by_name():
+    from blf_pin import Controller, ModelError
+
+    s = _case2(duration=0.05)
+    ctrl = Controller.from_scenario(s)
+    with pytest.raises(ModelError) as info:
+        ctrl.step(0.0, s.q0, s.dq0)
+    assert str(info.value) == "Controller.step: call reset(q0, dq0) first"
+    ctrl.reset(s.q0, s.dq0)
+    cases = [
+        ((np.nan, s.q0, s.dq0), ModelError, "Controller.step: t = nan is not a finite time [s]"),
+        ((0.0, np.zeros(3), s.dq0), ModelError,
+         "Controller.step: q has shape (3,), expected (2,) for joints joint1, joint2"),
+        ((0.0, s.q0, [0.0]), ModelError, "Controller.step: dq has shape (1,), expected (2,) for joints joint1, joint2"),
+        ((0.0, s.q0, "still"), ModelError, "Controller.step: dq = 'still' is not an array of 2 numbers"),
+        ((0.0, np.array([0.0, np.inf]), s.dq0), SimulationError, "Controller.step: q of joint joint2 is inf at t = 0 s"),
+    ]
+    for args, error, message in cases:
+        with pytest.raises(error) as info:
+            ctrl.step(*args)
+        assert str(info.value) == message
+    tau = ctrl.step(0.0, [float(x) for x in s.q0], list(s.dq0))  # lists are taken as arrays
+    assert tau.shape == (2,) and np.isfinite(tau).all()
+
+
+def test_the_controllers_last_values_by_name():
+    from blf_pin import Controller
+
+    s = _case2(duration=0.05)
+    ctrl = Controller.from_scenario(s)
+    ctrl.reset(s.q0, s.dq0)
+    tau = ctrl.step(0.0, s.q0, s.dq0)
+    last = ctrl.last
+    d = last.as_dict()
+    assert list(d) == list(last.NAMES)
+    np.testing.assert_array_equal(d["tau"], tau)
+    np.testing.assert_array_equal(d["e1"], s.q0 - s.reference.sample(np.array([0.0])).value[0])
+    assert d["u2max"] == last.u2max == pytest.approx(0.81, rel=1e-12)  # joint 2: (0.09 / 0.1)^2
+    d["tau"][0] = 1e9  # a copy
+    assert last.tau[0] == tau[0]
+    assert repr(last) == (f"StepValues(e1={last.e1!r}, kq={last.kq!r}, tau={last.tau!r}, u2max={last.u2max!r})")
+
+
+@pytest.mark.parametrize("parts", [(), ("M0",), ("C0",), ("torque",), ("M0", "C0", "torque")])
+def test_the_logged_disturbance_is_the_formula_at_each_step(parts):
+    # f = M0(q) a(t) + C0(q, q') b(t) + d(t) at (t_k, q_k, q'_k), each part alone and together
+    # (tests/reference_law.py's closed form), and 0 without any
+    from reference_law import Setup, arm_terms
+
+    data = read_scenario(SCENARIOS / "paper_case2.yaml")
+    data["duration"] = 0.2
+    dist = {"M0": data["disturbance"]["M0"], "C0": data["disturbance"]["C0"],
+            "torque": {"offset": [0.5, -0.2], "amplitude": 0.1, "frequency": 3.0}}
+    data["disturbance"] = {k: dist[k] for k in parts} if parts else None
+    r = run(scenario_from_dict(data, base_dir=SCENARIOS))
+    assert r.completed
+    setup = Setup.read(dict(data, disturbance=data["disturbance"] or {}))
+    expected = np.array([setup.disturbance(t, *arm_terms(*q, *dq)[:2], *dq) for t, q, dq in zip(r.t, r.q, r.dq)])
+    np.testing.assert_allclose(r.f, expected, rtol=0, atol=1e-12)
+    if not parts:
+        assert np.all(r.f == 0.0)
