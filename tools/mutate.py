@@ -2,6 +2,7 @@
 
     python tools/mutate.py [--jobs N] MODULE...     (e.g. barrier controller observer simulate)
     python tools/mutate.py --report MODULE...       (the score of the last run, without running)
+    python tools/mutate.py --pending MODULE...      (run only the mutants not yet run or not killed)
 
 Modules that do not exist (yet) are skipped with a note. Each mutant is run against the fast
 test selection of pyproject.toml's [tool.mutmut] (only the tests that execute the mutated
@@ -27,6 +28,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--jobs", type=int, default=1, help="mutants run at once (default 1: the machine is shared)")
     p.add_argument("--report", action="store_true", help="print the last run's score only")
+    p.add_argument("--pending", action="store_true",
+                   help="run only the mutants of the last run that were not run or not killed (resume)")
     p.add_argument("modules", nargs="+")
     args = p.parse_args(argv)
     modules = []
@@ -39,19 +42,16 @@ def main(argv: list[str] | None = None) -> int:
         print("mutate: no module to mutate")
         return 2
     if not args.report:
-        run = subprocess.run([*MUTMUT, "run", "--max-children", str(args.jobs),
-                              *(f"blf_pin.{m}.*" for m in modules)], cwd=ROOT)
-        if run.returncode != 0:
+        names = [f"blf_pin.{m}.*" for m in modules]
+        if args.pending:
+            last = _status(modules)
+            names = [n for m in modules for n, s in last[m].items() if s not in KILLED]
+            print(f"mutate: {len(names)} mutants pending")
+        run = subprocess.run([*MUTMUT, "run", "--max-children", str(args.jobs), *names], cwd=ROOT) if names else None
+        if run is not None and run.returncode != 0:
             print(f"mutate: mutmut run failed (exit {run.returncode})")
             return run.returncode
-    listing = subprocess.run([*MUTMUT, "results", "--all", "true"], cwd=ROOT, capture_output=True, text=True,
-                             check=True).stdout
-    status: dict[str, dict[str, str]] = {m: {} for m in modules}
-    for line in listing.splitlines():
-        name, _, state = line.strip().rpartition(": ")
-        parts = name.split(".")
-        if len(parts) > 2 and parts[0] == "blf_pin" and parts[1] in status:
-            status[parts[1]][name] = state
+    status = _status(modules)
     print()
     print(f"{'module':<12} {'killed':>7} {'tested':>7} {'score':>7}   other")
     total_k = total_t = 0
@@ -69,6 +69,19 @@ def main(argv: list[str] | None = None) -> int:
         for n in survivors:
             print(f"  {status[n.split('.')[1]][n]:<10} {n}")
     return 0
+
+
+def _status(modules: list[str]) -> dict[str, dict[str, str]]:
+    """module -> mutant name -> mutmut's status of it (from `mutmut results --all true`)."""
+    listing = subprocess.run([*MUTMUT, "results", "--all", "true"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout
+    status: dict[str, dict[str, str]] = {m: {} for m in modules}
+    for line in listing.splitlines():
+        name, _, state = line.strip().rpartition(": ")
+        parts = name.split(".")
+        if len(parts) > 2 and parts[0] == "blf_pin" and parts[1] in status:
+            status[parts[1]][name] = state
+    return status
 
 
 if __name__ == "__main__":
