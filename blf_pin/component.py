@@ -195,7 +195,9 @@ class Controller:
     def _step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """The step without input checks (blf_pin.simulate checks the state itself); returns the
         controller's own tau buffer, valid until the next step."""
-        xd, dxd, ddxd, kq, dkq, ddkq = self._table.at(t)  # 1. signals
+        columns, i = self._table.at(t)  # 1. signals
+        c0, c1, c2, c3, c4, c5 = columns
+        xd, dxd, ddxd, kq, dkq, ddkq = c0[i], c1[i], c2[i], c3[i], c4[i], c5[i]  # type: ignore[index]
         out = self._out
         np.subtract(q, xd, out.e1)  # 2. errors
         np.subtract(dq, dxd, out.de1)

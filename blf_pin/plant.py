@@ -87,7 +87,7 @@ class PinocchioPlant:
         d = self.disturbance
         self._signals = (d.M0, d.C0, d.torque)
         self._table = None if all(s is None for s in self._signals) else SignalTable(self._sample, self.dt, 2)
-        self._none_rows = ((None, None, None),) * 3
+        self._no_columns = ((None, None, None), 0)
         n = self.n
         self._y = np.full(2 * n, np.nan)
         self._q, self._dq = self._y[:n], self._y[n:]
@@ -147,7 +147,8 @@ class PinocchioPlant:
         if not (self._ready and math.isfinite(t)):
             raise ModelError(f"PinocchioPlant.step: t = {t!r} s is not finite" if self._ready
                              else "PinocchioPlant.step: call reset(q0, dq0) first")
-        rows = self._none_rows if self._table is None else self._table.at(t)
+        columns, j = self._no_columns if self._table is None else self._table.at(t)
+        al, bl, dl = columns  # rows of a, b, d at j, j + 1, j + 2: t, t + dt/2, t + dt
         forward, coriolis, extra = self._forward, self._coriolis, self.extra_torque
         dot, add, mul = _dot, _add, _mul
         y, K, Kr, Kq, Kv = self._y, self._K, self._Kr, self._Kq, self._Kv
@@ -155,7 +156,9 @@ class PinocchioPlant:
         q, dq = self._q, self._dq
 
         # stage 1 at (t, q, q'): its input is also the disturbance at the start of the step
-        a, b, d = rows[0]
+        a = None if al is None else al[j]
+        b = None if bl is None else bl[j]
+        d = None if dl is None else dl[j]
         u0 = tau
         if b is not None:
             u0 = u0 + dot(coriolis(q, dq), b)
@@ -171,10 +174,13 @@ class PinocchioPlant:
             ddq = ddq + a
         Kq[0][...] = dq
         Kv[0][...] = ddq
-        for h, j, prev in self._later:  # stages 2-4 at (t + h, y + h K_prev)
+        for h, dj, prev in self._later:  # stages 2-4 at (t + h, y + h K_prev)
             mul(Kr[prev], h, ys)
             add(y, ys, ys)
-            a, b, d = rows[j]
+            js = j + dj
+            a = None if al is None else al[js]
+            b = None if bl is None else bl[js]
+            d = None if dl is None else dl[js]
             u = tau
             if b is not None:
                 u = u + dot(coriolis(qs, vs), b)

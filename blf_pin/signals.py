@@ -126,11 +126,16 @@ _ON_GRID = 1e-6
 class SignalTable:
     """Rows of time signals on the grid of a fixed-step loop, tabulated a chunk at a time.
 
-    `sample(times)` gives a tuple of arrays (len(times), n) or None (absent signals). For the
-    step starting at t = k dt, `at(t)` returns the rows at t (substeps = 1), or the tuple of
-    row tuples at t + m dt / substeps, m = 0..substeps (substeps > 1: the RK4 stage times).
-    Tabulated times are (integer j) * (dt / substeps), so every chunk gives the same bits as
-    one whole-run sample; a t off the grid (beyond 1e-6 dt) is sampled at t itself.
+    `sample(times)` gives a tuple of arrays (len(times), n), or None for an absent signal.
+    For the step starting at t = k dt, `at(t)` returns (columns, j): columns[m][j + p] is the
+    row of signal m at t + p dt / substeps, p = 0..substeps (the RK4 stage times for
+    substeps = 2), and columns[m] is None for an absent signal. Tabulated times are
+    (integer j) * (dt / substeps), so every chunk gives the same bits as one whole-run
+    sample; a t off the grid (beyond 1e-6 dt) is sampled at t itself.
+
+    The columns are plain lists of row views (indexing a list costs less than indexing an
+    array), and nothing else is kept per step: a chunk of per-step tuples would be tens of
+    thousands of objects for Python's garbage collector to walk, mid-run.
     """
 
     def __init__(self, sample: Callable[[np.ndarray], tuple[np.ndarray | None, ...]], dt: float,
@@ -142,34 +147,26 @@ class SignalTable:
         self._s = int(substeps)
         self._base = 0
         self._len = 0
-        self._entries: list = []
+        self._columns: tuple[list | None, ...] = ()
 
-    def at(self, t: float):
-        """The rows of the step starting at t [s] (see the class docstring)."""
+    def at(self, t: float) -> tuple[tuple[list | None, ...], int]:
+        """(columns, j) of the step starting at t [s] (see the class docstring)."""
         k = round(t * self._inv)
         i = k - self._base
         if 0 <= i < self._len and t == k * self._dt:
-            return self._entries[i]
+            return self._columns, self._s * i
         return self._lookup(t, k)
 
-    def _lookup(self, t: float, k: int):
+    def _lookup(self, t: float, k: int) -> tuple[tuple[list | None, ...], int]:
         if abs(t - k * self._dt) > _ON_GRID * self._dt or k < 0:
-            return self._entries_of(self._sample(t + self._h * np.arange(self._s + 1)), 1)[0]
+            return self._columns_of(t + self._h * np.arange(self._s + 1)), 0
         i = k - self._base
         if not 0 <= i < self._len:  # the chunk of steps k, k + 1, ...
             self._base, i = k, 0
             self._len = min(_CHUNK, max(_FIRST_CHUNK, k))
             s = self._s
-            self._entries = self._entries_of(self._sample(np.arange(s * k, s * (k + self._len) + 1) * self._h),
-                                             self._len)
-        return self._entries[i]
+            self._columns = self._columns_of(np.arange(s * k, s * (k + self._len) + 1) * self._h)
+        return self._columns, self._s * i
 
-    def _entries_of(self, arrays: tuple[np.ndarray | None, ...], steps: int) -> list:
-        """Per step, the row tuple (substeps = 1) or the tuple of the substeps + 1 row tuples."""
-        points = steps * self._s + 1
-        columns = [[None] * points if a is None else list(a) for a in arrays]
-        rows = list(zip(*columns))
-        if self._s == 1:
-            return rows[:steps]
-        s = self._s
-        return [tuple(rows[s * i:s * i + s + 1]) for i in range(steps)]
+    def _columns_of(self, times: np.ndarray) -> tuple[list | None, ...]:
+        return tuple(None if a is None else list(a) for a in self._sample(times))

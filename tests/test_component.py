@@ -297,3 +297,27 @@ def test_the_readme_loop_runs_and_says_what_the_readme_says(capsys, monkeypatch)
     assert ratio == pytest.approx(0.9, abs=5e-4)  # joint 2 starts at 90 % of its bound and stays below
     f_hat, f = (np.array([float(x) for x in v.split()]) for v in re.findall(r"= \[([^\]]*)\]", out))
     assert np.max(np.abs(f_hat - f)) < 0.002  # "within 0.002 N m of the unknown torque"
+
+
+def test_a_run_leaves_no_work_for_the_garbage_collector():
+    # No per-step object churn in the hot loop (TEAM.md): every object a step makes is freed
+    # within the step, and the signal tables are lists of array views (not GC-tracked), so
+    # Python's collector never runs mid-run. A table of per-step tuples made it run 78 times
+    # on the Panda's 10 s, once a full collection of ~90,000 objects (0.1 s of a 1.8 s run).
+    import gc
+
+    s = replace(load_scenario(SCENARIOS / "panda_tracking.yaml"), duration=3.0)
+    run(replace(s, duration=0.01))  # imports and first-call caches
+    collections = []
+
+    def count(phase, info):
+        if phase == "start":
+            collections.append(info["generation"])
+
+    gc.collect()
+    gc.callbacks.append(count)
+    try:
+        r = run(s)
+    finally:
+        gc.callbacks.remove(count)
+    assert r.completed and collections == []
