@@ -129,14 +129,19 @@ class Controller:
         self._terms_at = model.dynamics_terms
         self._need_C = bool(getattr(observer, "needs_coriolis", False))
         self._table = SignalTable(self._sample, self.dt)
-        self._out = LawBuffers.full(self._shape)
-        self._xd, self._kq, self._dkq, self._fhat = (np.full(n, np.nan) for _ in range(4))
+        # every array of a step in one block (fewer cache lines for the step to touch)
+        block = np.full((len(LawBuffers._fields) + 4, n), np.nan)
+        self._out = LawBuffers(*block[:-4])
+        self._xd, self._kq, self._dkq, self._fhat = block[-4:]
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
                                 "f_hat": self._fhat, "tau": o.tau}, self)
         self._ready = False
+        # what a step reads, in one attribute (a step is ~20 us, a dozen attribute reads ~0.5)
+        self._hot = (self._table.at, self._out, self._xd, self._kq, self._dkq, self._fhat, self._terms_at,
+                     self._need_C, law.virtual_into, law.torque_into, observer, self.dt)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
@@ -195,27 +200,25 @@ class Controller:
     def _step(self, t: float, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """The step without input checks (blf_pin.simulate checks the state itself); returns the
         controller's own tau buffer, valid until the next step."""
-        columns, i = self._table.at(t)  # 1. signals
+        at, out, xd_, kq_, dkq_, fhat_, terms_at, need_C, virtual_into, torque_into, observer, dt = self._hot
+        columns, i = at(t)  # 1. signals
         c0, c1, c2, c3, c4, c5 = columns
         xd, dxd, ddxd, kq, dkq, ddkq = c0[i], c1[i], c2[i], c3[i], c4[i], c5[i]  # type: ignore[index]
-        out = self._out
         np.subtract(q, xd, out.e1)  # 2. errors
         np.subtract(dq, dxd, out.de1)
-        self._xd[...] = xd  # 3. bound (issue 9: k from the side of e1, into kq / dkq)
-        self._kq[...] = kq
-        self._dkq[...] = dkq
-        law = self.law  # 4. law
-        terms = self.terms = self._terms_at(q, dq, self._need_C)
-        self._u2max = law.virtual_into(out, dq, dxd, ddxd, kq, dkq, ddkq)
-        observer = self.observer
+        xd_[...] = xd  # 3. bound (issue 9: k from the side of e1, into kq / dkq)
+        kq_[...] = kq
+        dkq_[...] = dkq
+        terms = self.terms = terms_at(q, dq, need_C)  # 4. law
+        self._u2max = virtual_into(out, dq, dxd, ddxd, kq, dkq, ddkq)
         f_hat = None
         if observer is not None:
             f_hat = observer.estimate(terms, dq)
-            self._fhat[...] = f_hat
-        tau = law.torque_into(out, terms.M, terms.nle, f_hat)
+            fhat_[...] = f_hat
+        tau = torque_into(out, terms.M, terms.nle, f_hat)
         # 5. actuator: tau is applied as the law asks (issue 9: clip / anti-windup here)
         if observer is not None:
-            observer.advance(tau, self.dt)  # 6. observer, fed the applied torque
+            observer.advance(tau, dt)  # 6. observer, fed the applied torque
         return tau
 
     # ----------------------------------------------------------------- checks

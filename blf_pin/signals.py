@@ -115,10 +115,9 @@ class Disturbance:
                 object.__setattr__(self, name, None)
 
 
-# Rows are tabulated a chunk of steps at a time (memory bounded on long runs): the first chunk
-# has _FIRST_CHUNK steps, each next one as many as came before (doubling), at most _CHUNK.
-_FIRST_CHUNK = 1 << 10
-_CHUNK = 1 << 14
+# Rows are tabulated a chunk of _CHUNK steps at a time: memory bounded on long runs, and at
+# most a chunk's rows sampled beyond the end of a run (the table does not know its length).
+_CHUNK = 1 << 10
 # A time within this fraction of a step of the grid is taken as on it (a loop's t += dt).
 _ON_GRID = 1e-6
 
@@ -163,7 +162,7 @@ class SignalTable:
         i = k - self._base
         if not 0 <= i < self._len:  # the chunk of steps k, k + 1, ...
             self._base, i = k, 0
-            self._len = min(_CHUNK, max(_FIRST_CHUNK, k))
+            self._len = _CHUNK
             s = self._s
             self._columns = self._columns_of(np.arange(s * k, s * (k + self._len) + 1) * self._h)
         return self._columns, self._s * i

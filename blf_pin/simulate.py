@@ -71,7 +71,7 @@ def simulate(
     plant.reset(q0, dq0)
     controller.reset(plant.q, plant.dq)
     ctrl_step, plant_step = controller._step, plant.step  # the controller's step without input checks
-    last_f = _f_of_step(plant, controller)
+    exact_f, lumped_f = _f_of_step(plant, controller)
     values = controller.last
     xd, e1, e2, kq, f_hat = values.xd, values.e1, values.e2, values.kq, values.f_hat
     wall0 = time.perf_counter()
@@ -89,7 +89,8 @@ def simulate(
                 log_e2[k] = e2
                 log_tau[k] = tau
                 log_fhat[k] = f_hat
-                log_f[k] = last_f(plant_step(t, tau), tau)
+                ddq = plant_step(t, tau)
+                log_f[k] = exact_f(controller.terms.M) if exact_f is not None else lumped_f(ddq, tau)  # type: ignore[union-attr]
                 last = k
                 for cb_ in callbacks:
                     cb_(k, t, log_q[k], xd, e1, kq)
@@ -124,11 +125,14 @@ def simulate(
     return res
 
 
-def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
-    """f of the step just taken, from (q'' at its start, tau): see the module docstring."""
+def _f_of_step(plant: Plant, controller: Controller) -> tuple[Callable[[np.ndarray], np.ndarray] | None,
+                                                               Callable[[np.ndarray, np.ndarray], np.ndarray]]:
+    """How to log f of the step just taken (see the module docstring): the plant's own
+    disturbance_torque(M0) when it runs on the controller's model and has one (else None),
+    and the lumped f from (q'' at the start of the step, tau)."""
     exact = getattr(plant, "disturbance_torque", None)
-    if exact is not None and getattr(plant, "model", None) is controller.model:
-        return lambda ddq, tau: exact(controller.terms.M)  # type: ignore[union-attr]
+    if getattr(plant, "model", None) is not controller.model:
+        exact = None
 
     def lumped(ddq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         # the nominal model at the state the controller saw: the plant's own while the
@@ -137,7 +141,7 @@ def _f_of_step(plant: Plant, controller: Controller) -> Callable[[np.ndarray, np
         assert terms is not None  # set by the step just taken
         return np.dot(terms.M, ddq) + terms.nle - tau
 
-    return lumped
+    return exact, lumped
 
 
 def _raise_non_finite(res: SimResult, k: int, dt: float) -> None:

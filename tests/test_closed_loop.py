@@ -122,7 +122,6 @@ def test_signal_rows_listed_by_chunks_give_the_same_run(monkeypatch):
     s = scenario_from_dict(data, base_dir=SCENARIOS)
     whole = run(s)
     monkeypatch.setattr(signals, "_CHUNK", 7)
-    monkeypatch.setattr(signals, "_FIRST_CHUNK", 7)
     chunked = run(s)
     for name in ("q", "dq", "qd", "e1", "e2", "kq", "tau", "f", "fhat"):
         np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
