@@ -116,19 +116,15 @@ class Controller:
             if size != n:
                 raise ModelError(f"Controller: {what} has {size} joints, the model {model.name!r} has {n} "
                                  f"({', '.join(model.joint_names)})")
-        self.model = model
-        self.law = law
-        self.reference = reference
-        self.bound = bound
-        self.observer = observer
-        self.dt = float(dt)
+        self._model, self._law, self._reference, self._bound = model, law, reference, bound
+        self._observer, self._dt = observer, float(dt)
         self.n = n
         self.joint_names = model.joint_names
         self.terms: DynamicsTerms | None = None  # M0, C0 q' + G0 (and C0) at the last step's state
         self._shape = (n,)
         self._terms_at = model.dynamics_terms
         self._need_C = bool(getattr(observer, "needs_coriolis", False))
-        self._table = SignalTable(self._sample, self.dt)
+        self._table = SignalTable(self._sample, self._dt)
         # every array of a step in one block (fewer cache lines for the step to touch)
         block = np.full((len(LawBuffers._fields) + 4, n), np.nan)
         self._out = LawBuffers(*block[:-4])
@@ -141,7 +137,7 @@ class Controller:
         self._ready = False
         # what a step reads, in one attribute (a step is ~20 us, a dozen attribute reads ~0.5)
         self._hot = (self._table.at, self._out, self._xd, self._kq, self._dkq, self._fhat, self._terms_at,
-                     self._need_C, law.virtual_into, law.torque_into, observer, self.dt)
+                     self._need_C, law.virtual_into, law.torque_into, observer, self._dt)
 
     @classmethod
     def from_scenario(cls, scenario: Scenario, barrier: str | Barrier | None = None) -> Controller:
@@ -149,9 +145,36 @@ class Controller:
         return cls(scenario.robot, scenario.make_controller(barrier), scenario.reference, scenario.bound,
                    scenario.dt, scenario.make_observer())
 
+    # the configuration is fixed at construction (the step reads it once, in _hot): read-only
+    @property
+    def model(self) -> RobotModel:
+        """The nominal model (M0, C0, G0)."""
+        return self._model
+
+    @property
+    def law(self) -> BLFController:
+        return self._law
+
+    @property
+    def reference(self) -> Sinusoid:
+        return self._reference
+
+    @property
+    def bound(self) -> Bound:
+        return self._bound
+
+    @property
+    def observer(self) -> Observer | None:
+        return self._observer
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]."""
+        return self._dt
+
     @property
     def barrier(self) -> Barrier:
-        return self.law.barrier
+        return self._law.barrier
 
     def _sample(self, t: np.ndarray) -> tuple[np.ndarray, ...]:
         ref = self.reference.sample(t)

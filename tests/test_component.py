@@ -321,3 +321,10 @@ def test_a_run_leaves_no_work_for_the_garbage_collector():
     finally:
         gc.callbacks.remove(count)
     assert r.completed and collections == []
+
+
+def test_the_configuration_is_fixed_at_construction(case2):
+    ctrl = Controller.from_scenario(case2)
+    for name in ("model", "law", "reference", "bound", "observer", "dt"):
+        with pytest.raises(AttributeError):
+            setattr(ctrl, name, None)
