@@ -13,15 +13,26 @@ from .barrier import BARRIERS, Barrier, ImprovedLog, Log, Quadratic, Tan, make_b
 from .compare import Comparison, run_comparison
 from .component import Controller
 from .controller import BLFController
-from .exceptions import BlfError, BlfWarning, ConstraintBreach, ModelError, ScenarioError, SimulationError
+from .exceptions import (
+    BlfError,
+    BlfWarning,
+    ConstraintBreach,
+    InputTypeError,
+    Interrupted,
+    MissingDependency,
+    ModelError,
+    ScenarioError,
+    SimulationError,
+)
 from .model import RobotModel, load_robot
 from .observer import NonlinearObserver
 from .overrides import apply_overrides
 from .plant import PinocchioPlant, Plant
 from .result import SimResult
+from .runner import run
 from .scenario import Scenario, load_scenario, scenario_from_dict
 from .signals import Bound, Disturbance, Sinusoid
-from .simulate import run, simulate
+from .simulate import simulate
 
 __version__ = "0.1.0"
 
@@ -37,8 +48,8 @@ def __getattr__(name: str):
 
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
-    "Controller", "Disturbance", "ImprovedLog", "Log", "ModelError", "NonlinearObserver", "PinocchioPlant", "Plant",
-    "Quadratic", "RobotModel", "Scenario", "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan",
-    "apply_overrides", "load_robot", "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison",
-    "scenario_from_dict", "simulate", "sweep",
+    "Controller", "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "MissingDependency",
+    "ModelError", "NonlinearObserver", "PinocchioPlant", "Plant", "Quadratic", "RobotModel", "Scenario",
+    "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides", "load_robot",
+    "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate", "sweep",
 ]

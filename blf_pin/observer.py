@@ -11,6 +11,8 @@ from typing import Protocol
 
 import numpy as np
 
+from .checks import per_joint
+
 
 class Terms(Protocol):
     """M0, C0 q' + G0 and C0 at one state (blf_pin.model.DynamicsTerms)."""
@@ -43,18 +45,38 @@ class NonlinearObserver:
     """
 
     def __init__(self, kf: np.ndarray) -> None:
-        self.kf = np.asarray(kf, dtype=float)
+        self.kf = _check_kf(kf, "NonlinearObserver.kf")
         self.delta = np.zeros_like(self.kf)
         self._w_base = np.zeros_like(self.kf)  # kf M0 q' - C0 q' - G0 at the last estimate
         self._dt = -1.0
 
+    @classmethod
+    def for_batch(cls, kf: np.ndarray) -> NonlinearObserver:
+        """B observers at once (blf_pin.batch): kf of shape (B, n), each row checked as one's."""
+        kf = np.array(kf, dtype=float, ndmin=2)
+        obs = cls(kf[0])
+        for row in kf[1:]:
+            _check_kf(row, "NonlinearObserver.kf")
+        obs.kf, obs.delta, obs._w_base = kf, np.zeros_like(kf), np.zeros_like(kf)
+        return obs
+
     def reset(self, terms: Terms, dq0: np.ndarray) -> None:
-        self.delta = -self.kf * (terms.M @ dq0)
-        self._dt = -1.0
+        self.reset_from(terms.M @ dq0)
 
     def estimate(self, terms: Terms, dq: np.ndarray) -> np.ndarray:
-        kf_p = self.kf * (terms.M @ dq)
-        self._w_base = kf_p - terms.nle
+        return self.estimate_from(terms.M @ dq, terms.nle)
+
+    # The observer itself, elementwise given M0 q' [N m s]: shape (n,), or (B, n) for B runs at
+    # once (kf then (n,) or (B, n)); the batched simulator (blf_pin.batch) calls these directly.
+    def reset_from(self, p0: np.ndarray) -> None:
+        """delta(0) = -kf M0(q0) q'0 from p0 = M0(q0) q'0."""
+        self.delta = -self.kf * p0
+        self._dt = -1.0
+
+    def estimate_from(self, p: np.ndarray, nle: np.ndarray) -> np.ndarray:
+        """f_hat = delta + kf M0 q' from p = M0 q' and nle = C0 q' + G0."""
+        kf_p = self.kf * p
+        self._w_base = kf_p - nle
         return self.delta + kf_p
 
     def advance(self, tau: np.ndarray, dt: float) -> None:
@@ -79,7 +101,7 @@ class MomentumObserver:
     needs_coriolis = True  # the simulator then passes C0 in the terms
 
     def __init__(self, kf: np.ndarray) -> None:
-        self.kf = np.asarray(kf, dtype=float)
+        self.kf = _check_kf(kf, "MomentumObserver.kf")
         self._p0 = np.zeros_like(self.kf)
         self._integral = np.zeros_like(self.kf)
         self._rate = np.zeros_like(self.kf)  # C0^T q' - G0 + r at the last estimate
@@ -103,3 +125,8 @@ OBSERVERS: dict[str, type[NonlinearObserver] | type[MomentumObserver]] = {
     "nonlinear": NonlinearObserver,
     "momentum": MomentumObserver,
 }
+
+
+def _check_kf(kf, key: str) -> np.ndarray:
+    """The observer gain: finite, > 0, one per joint [1/s]."""
+    return per_joint(kf, key)

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
+from . import fast as _fast
+from .checks import number
 from .exceptions import ModelError
 from .signals import Disturbance, SignalTable
 
@@ -70,8 +72,7 @@ class PinocchioPlant:
 
     def __init__(self, model: RobotModel, dt: float, disturbance: Disturbance | None = None,
                  extra_torque: ExtraTorque | None = None) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ModelError(f"PinocchioPlant: dt = {dt!r} must be a positive number of seconds")
+        dt = number(dt, "PinocchioPlant.dt", positive=True)
         if extra_torque is not None and not callable(extra_torque):
             raise ModelError(f"PinocchioPlant: extra_torque = {extra_torque!r} must be a function (q, dq) -> torque")
         self.model = model
@@ -108,6 +109,7 @@ class PinocchioPlant:
         self._q0_last = self._q
         self._zeros = np.zeros(n)
         self._ready = False
+        self._fast = _fast.for_plant(self)  # None: the numpy RK4 below (numba off, or an extra torque)
 
     def _sample(self, t: np.ndarray) -> tuple[np.ndarray | None, ...]:
         return tuple(None if s is None else s.sample(t).value for s in self._signals)
@@ -147,6 +149,8 @@ class PinocchioPlant:
         if not (self._ready and math.isfinite(t)):
             raise ModelError(f"PinocchioPlant.step: t = {t!r} s is not finite" if self._ready
                              else "PinocchioPlant.step: call reset(q0, dq0) first")
+        if self._fast is not None:
+            return self._fast.step(t, tau)
         columns, j = self._no_columns if self._table is None else self._table.at(t)
         al, bl, dl = columns  # rows of a, b, d at j, j + 1, j + 2: t, t + dt/2, t + dt
         forward, coriolis, extra = self._forward, self._coriolis, self.extra_torque
@@ -203,6 +207,8 @@ class PinocchioPlant:
         M is M(q) at that state if the caller has it (a controller on the same model does);
         else it is computed. Equal to M q'' + C q' + G - tau to rounding.
         """
+        if self._fast is not None:
+            return self._fast.disturbance_torque(M)
         f = self._zeros if self._f0 is None else self._f0
         if self._a0 is not None:
             if M is None:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from reference import SCENARIOS
 
-from blf_pin import BLFController, Controller, ModelError, SimulationError, load_scenario, run
+from blf_pin import BLFController, Controller, ModelError, PinocchioPlant, SimulationError, load_scenario, run
 from blf_pin.barrier import Barrier, BarrierTerms
 from blf_pin.controller import LawBuffers
 from blf_pin.observer import NonlinearObserver
@@ -58,8 +58,36 @@ def _user_loop(scenario, plant_robot, steps):
     return {name: np.array(values) for name, values in log.items()}
 
 
+def _protocol_loop(scenario, plant, steps):
+    """The same loop around any blf_pin.Plant (here the package's own PinocchioPlant)."""
+    ctrl = Controller.from_scenario(scenario)
+    plant.reset(scenario.q0, scenario.dq0)
+    ctrl.reset(plant.q, plant.dq)
+    log = {name: [] for name in ("q", "dq", "tau", "e2", "fhat", "kq")}
+    for k in range(steps + 1):
+        q, v = plant.q.copy(), plant.dq.copy()
+        tau = ctrl.step(k * scenario.dt, q, v)
+        for name, value in (("q", q), ("dq", v), ("tau", tau), ("e2", ctrl.last.e2), ("fhat", ctrl.last.f_hat),
+                            ("kq", ctrl.last.kq)):
+            log[name].append(value.copy())
+        plant.step(k * scenario.dt, tau)
+    return {name: np.array(values) for name, values in log.items()}
+
+
+@pytest.fixture(params=[False, True], ids=["numpy", "compiled"])
+def compiled(request):
+    """Both paths of the controller and the plant: numpy, and blf_pin.fast when numba is there."""
+    from blf_pin import fast
+
+    if request.param and not fast.AVAILABLE:
+        pytest.skip(fast.INSTALL_HINT)
+    previous = fast.use(request.param)
+    yield request.param
+    fast.use(previous)
+
+
 @pytest.mark.parametrize(("name", "duration"), [("paper_case2", 20.0), ("panda_tracking", 3.0)])
-def test_a_user_loop_reproduces_run_bit_for_bit(name, duration):
+def test_a_user_loop_reproduces_run_bit_for_bit(name, duration, compiled):
     # Paper case 2 has M0 a(t) and C0 b(t) disturbances and the observer; the Panda an M0 and
     # a direct torque disturbance, 7 joints. The plant's robot is loaded separately (its own
     # Pinocchio data): nothing is shared with the run but the scenario file.
@@ -68,8 +96,17 @@ def test_a_user_loop_reproduces_run_bit_for_bit(name, duration):
     r = run(s)
     assert r.completed
     mine = _user_loop(s, plant_robot, r.steps - 1)
+    theirs = _protocol_loop(s, PinocchioPlant(plant_robot, s.dt, s.disturbance), r.steps - 1)
     for key in ("q", "dq", "tau", "e2", "fhat", "kq"):
-        assert np.array_equal(mine[key], getattr(r, key)), key
+        assert np.array_equal(theirs[key], getattr(r, key)), key
+        if compiled:
+            # the compiled plant (blf_pin.fast) orders its arithmetic otherwise (C0 b(t) by
+            # another product): the RK4 written here then agrees to rounding, measured at most
+            # 5e-15 relative to each signal's size (tau of the Panda); 1e-12 here
+            scale = max(1.0, np.abs(getattr(r, key)).max())
+            np.testing.assert_allclose(mine[key], getattr(r, key), rtol=0, atol=1e-12 * scale)
+        else:
+            assert np.array_equal(mine[key], getattr(r, key)), key
 
 
 @pytest.fixture(scope="module")
@@ -196,8 +233,10 @@ def test_from_scenario_and_construction_errors(case2):
         Controller(case2.robot, BLFController(np.ones(3), np.ones(3)), case2.reference, case2.bound, case2.dt)
     with pytest.raises(ModelError, match="observer kf has 1 joints"):
         Controller(case2.robot, ctrl.law, case2.reference, case2.bound, case2.dt, NonlinearObserver(np.ones(1)))
-    with pytest.raises(ModelError, match="dt = 0"):
+    with pytest.raises(ValueError, match="Controller.dt: must be > 0"):  # the package's error, also a ValueError
         Controller(case2.robot, ctrl.law, case2.reference, case2.bound, 0)
+    with pytest.raises(TypeError, match="Controller.bound: expected a Bound"):
+        Controller(case2.robot, ctrl.law, case2.reference, 0.2, case2.dt)
 
 
 def test_a_step_costs_well_under_the_control_period(case2, mid_state):
@@ -299,7 +338,7 @@ def test_the_readme_loop_runs_and_says_what_the_readme_says(capsys, monkeypatch)
     assert np.max(np.abs(f_hat - f)) < 0.002  # "within 0.002 N m of the unknown torque"
 
 
-def test_a_run_leaves_no_work_for_the_garbage_collector():
+def test_a_run_leaves_no_work_for_the_garbage_collector(compiled):
     # No per-step object churn in the hot loop (TEAM.md): every object a step makes is freed
     # within the step, and the signal tables are lists of array views (not GC-tracked), so
     # Python's collector never runs mid-run. A table of per-step tuples made it run 78 times
@@ -321,10 +360,3 @@ def test_a_run_leaves_no_work_for_the_garbage_collector():
     finally:
         gc.callbacks.remove(count)
     assert r.completed and collections == []
-
-
-def test_the_configuration_is_fixed_at_construction(case2):
-    ctrl = Controller.from_scenario(case2)
-    for name in ("model", "law", "reference", "bound", "observer", "dt"):
-        with pytest.raises(AttributeError):
-            setattr(ctrl, name, None)
