@@ -239,11 +239,14 @@ class Controller:
         """The step without input checks (blf_pin.simulate checks the state itself); returns the
         controller's own tau buffer, valid until the next step."""
         out = self._out
+        columns, i = self._table.at(t)  # 1. signals
         if self.limits is None:
-            xd, dxd, ddxd, kq, dkq, ddkq = self._table.at(t)  # 1. signals
+            c0, c1, c2, c3, c4, c5 = columns
+            xd, dxd, ddxd, kq, dkq, ddkq = c0[i], c1[i], c2[i], c3[i], c4[i], c5[i]  # type: ignore[index]
             np.subtract(q, xd, out.e1)  # 2. errors
         else:
-            xd, dxd, ddxd, a, b = self._table.at(t)
+            c0, c1, c2, c3, c4 = columns
+            xd, dxd, ddxd, a, b = c0[i], c1[i], c2[i], c3[i], c4[i]  # type: ignore[index]
             np.subtract(q, xd, out.e1)
             kq, dkq, ddkq = select_side(out.e1, a, b)  # 3. bound: the side of e1
         np.subtract(dq, dxd, out.de1)
