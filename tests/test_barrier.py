@@ -184,3 +184,42 @@ def test_barrier_functions_return_float_arrays_shaped_like_their_input(name):
     for out in (b.value(e, k), b.phi(e, k), b.g(zero), b.dg(zero), *b.terms(e.astype(float), k.astype(float))[:4]):
         assert isinstance(out, np.ndarray) and out.shape == (3,) and out.dtype == float, (out, type(out))
     assert repr(b) == f"{type(b).__name__}()"
+
+
+# ------------------------------------------------- survivors of `make mutate` (docs/mutation.md)
+def test_tan_series_below_the_switch_is_exact_to_its_truncation():
+    # Just below |u| = 0.3 the tangent barrier's B = g(u) and g'(u) come from their series in
+    # y = pi u^2 to y^10; each is checked against mpmath to twice its first omitted term
+    # (u y^12 / 13! for g, 25 y^12 / 13! for g') plus a few ulps of rounding: each
+    # coefficient kept is then pinned (a wrong 8th-order coefficient shows at ~2e-14 there).
+    from blf_pin.barrier import Tan
+
+    u = np.linspace(0.28, 0.29999, 25)
+    u = np.concatenate([u, -u])
+    g, dg = Tan().g(u), Tan().dg(u)
+    for ui, gi, dgi in zip(u, g, dg):
+        x = mp.mpf(ui)
+        y = mp.pi * x * x
+        g_ref = mp.sin(y) / (mp.pi * x) - x
+        dg_ref = 2 * mp.cos(y) - mp.sin(y) / y - 1
+        g_tol = 2 * abs(x * y**12 / mp.factorial(13) / g_ref) + 4 * 2.0**-52
+        dg_tol = 2 * abs(25 * y**12 / mp.factorial(13) / dg_ref) + 4 * 2.0**-52
+        assert abs((gi - g_ref) / g_ref) <= g_tol, (ui, float((gi - g_ref) / g_ref), float(g_tol))
+        assert abs((dgi - dg_ref) / dg_ref) <= dg_tol, (ui, float((dgi - dg_ref) / dg_ref), float(dg_tol))
+
+
+def test_float32_inputs_are_computed_in_double_precision():
+    # h, h' and the quadratic V of float32 values equal those of the same values in float64:
+    # the conversion is exact and the same double operations follow (float32 arithmetic would
+    # differ by ~1e-7 relative)
+    from blf_pin.barrier import Quadratic
+
+    u32 = np.array([0.05, -0.2, 0.31, 0.7, -0.95], dtype=np.float32)
+    u64 = u32.astype(np.float64)
+    for f in (h, dh):
+        out = f(u32)
+        assert out.dtype == np.float64
+        np.testing.assert_array_equal(out, f(u64))
+    v = Quadratic().value(u32, np.float32(1.0))
+    assert v.dtype == np.float64
+    np.testing.assert_array_equal(v, 0.5 * u64**2)

@@ -174,3 +174,79 @@ def test_the_two_routes_to_eq33_agree(two_link):
         terms = two_link.dynamics_terms(q, dq, coriolis=False)
         np.testing.assert_allclose(ctrl.torque_from_terms(terms.M, terms.nle, v, fhat),
                                    ctrl.torque(two_link, q, dq, v, fhat), rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------- survivors of `make mutate` (docs/mutation.md)
+@pytest.mark.parametrize("name", list(BARRIERS))
+def test_virtual_of_float32_inputs_is_the_double_computation(name):
+    # inputs of another dtype are computed in float64 (as their exact float64 values), never in
+    # their own precision: float32 rounding (~6e-8) would show at every entry
+    ctrl = BLFController(np.array([1.8, 3.0]), np.array([20.0, 10.0]), make_barrier(name))
+    rng = np.random.default_rng(11)
+    kq, dkq, ddkq = rng.uniform(0.05, 0.3, 2), rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.3, 0.3, 2)
+    xd, dxd, ddxd = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+    args = [xd + rng.uniform(-0.9, 0.9, 2) * kq, rng.normal(size=2), xd, dxd, ddxd, kq, dkq, ddkq]
+    args32 = [a.astype(np.float32) for a in args]
+    v32 = ctrl.virtual(*args32)
+    v64 = ctrl.virtual(*[a.astype(np.float64) for a in args32])
+    for field, a, b in zip(v64._fields, v32, v64):
+        if field != "u2max":
+            assert a.dtype == np.float64, field
+        # the same double operations on the same values: equal to the last bit
+        np.testing.assert_array_equal(a, b, err_msg=field)
+
+
+def test_nonlinear_observer_holds_exactly_over_any_step_even_one_second():
+    # eq. 30's delta' = -kf delta - kf w with w = tau - C0 q' - G0 + kf M0 q' held over a step
+    # of dt, against scipy at tight tolerance; dt = 1 s (a step as long as the observer's
+    # first one after reset or construction) must be computed, not taken from a stale cache
+    from collections import namedtuple
+
+    from scipy.integrate import solve_ivp
+
+    from blf_pin import NonlinearObserver
+
+    Terms = namedtuple("Terms", "M nle C")
+    kf = np.array([2.0, 0.5])
+    M = np.array([[2.0, 0.3], [0.3, 0.8]])
+    terms, dq, tau = Terms(M, np.array([1.5, -0.4]), None), np.array([0.7, -1.1]), np.array([0.9, 2.0])
+    w = tau - terms.nle + kf * (M @ dq)
+    for reset in (False, True):
+        obs = NonlinearObserver(kf)
+        delta0 = np.zeros(2)
+        if reset:
+            obs.reset(terms, np.array([0.3, 0.2]))
+            delta0 = -kf * (M @ np.array([0.3, 0.2]))
+        fhat0 = obs.estimate(terms, dq)
+        np.testing.assert_allclose(fhat0, delta0 + kf * (M @ dq), rtol=1e-15, atol=1e-15)
+        for dt in (1.0, 0.25, 1.0):
+            obs.advance(tau, dt)
+            exact = solve_ivp(lambda t, d: -kf * d - kf * w, (0.0, dt), delta0, rtol=1e-12, atol=1e-14).y[:, -1]
+            # scipy's tolerance (1e-12 relative) on values of order 1
+            np.testing.assert_allclose(obs.delta, exact, rtol=1e-10, atol=1e-12)
+            delta0 = exact
+            obs.estimate(terms, dq)
+
+
+@pytest.mark.parametrize("kind", ["nonlinear", "momentum"])
+def test_an_observer_never_reset_is_one_reset_at_rest(kind):
+    # a new observer's state is the one reset at q'0 = 0 (delta = 0, resp. p(0) = 0 and no
+    # integral): the same estimates, in float64, along a few held steps
+    from collections import namedtuple
+
+    from blf_pin.observer import OBSERVERS
+
+    Terms = namedtuple("Terms", "M nle C")
+    rng = np.random.default_rng(2)
+    fresh, reset = OBSERVERS[kind](np.array([20.0, 5.0])), OBSERVERS[kind](np.array([20.0, 5.0]))
+    A = rng.normal(size=(2, 2))
+    reset.reset(Terms(A @ A.T + 2 * np.eye(2), rng.normal(size=2), rng.normal(size=(2, 2))), np.zeros(2))
+    for _ in range(5):
+        A = rng.normal(size=(2, 2))
+        terms = Terms(A @ A.T + 2 * np.eye(2), rng.normal(size=2), rng.normal(size=(2, 2)))
+        dq, tau = rng.normal(size=2), rng.normal(size=2)
+        a, b = fresh.estimate(terms, dq), reset.estimate(terms, dq)
+        assert a.dtype == np.float64 and a.shape == (2,)
+        np.testing.assert_array_equal(a, b)  # the same state: the same operations
+        fresh.advance(tau, 0.001)
+        reset.advance(tau, 0.001)

@@ -282,3 +282,328 @@ def test_the_logged_disturbance_is_the_formula_at_each_step(parts):
     np.testing.assert_allclose(r.f, expected, rtol=0, atol=1e-12)
     if not parts:
         assert np.all(r.f == 0.0)
+
+
+# ------------------------------------------------- survivors of `make mutate` (docs/mutation.md)
+def test_run_of_something_else_says_what_it_got_under_the_run_key():
+    with pytest.raises(InputTypeError) as info:
+        run("scenarios/paper_case2.yaml")
+    assert info.value.key == "run"
+    assert str(info.value) == "run: expected a Scenario (blf_pin.load_scenario(path)), got str"
+
+
+def test_a_torque_that_overflows_on_one_joint_names_that_joint():
+    # K2 = 1.7e308 on joint 2 with |e2(0)| = 2 rad/s: K2 e2 overflows on joint 2 only at step 0,
+    # while tau_1, q and q' stay finite: the first bad value is joint 2's (the row's other
+    # entries are finite, so naming joint 1 would be wrong)
+    s = _case2(**{"controller.K2": [20.0, 1.7e308], "initial.dq": [0.0, 2.0], "duration": 0.05})
+    r = run(s)
+    assert isinstance(r.failure, SimulationError)
+    assert np.isfinite(r.tau[0, 0]) and not np.isfinite(r.tau[0, 1])
+    assert np.isfinite(r.q[0]).all() and np.isfinite(r.dq[0]).all()
+    assert "(step 0), joint joint2" in str(r.failure) and r.failure.step == 0
+
+
+class _Recording:
+    """A plant that delegates to another and keeps the q'' each step returns (for the lumped f);
+    everything else (model, disturbance_torque) is the wrapped plant's."""
+
+    def __init__(self, plant):
+        self.plant, self.ddq = plant, []
+
+    def __getattr__(self, name):
+        return getattr(self.plant, name)
+
+    def reset(self, q0, dq0):
+        self.plant.reset(q0, dq0)
+
+    @property
+    def q(self):
+        return self.plant.q
+
+    @property
+    def dq(self):
+        return self.plant.dq
+
+    def step(self, t, tau):
+        ddq = self.plant.step(t, tau)
+        self.ddq.append(np.array(ddq, dtype=float))
+        return ddq
+
+
+def _nominal_f(r, ddq):
+    """f = M0(q) q'' + C0(q, q') q' + G0(q) - tau of the nominal arm, in closed form
+    (tests/reference_law.py), at every logged row."""
+    from reference_law import arm_terms
+
+    out = []
+    for q, dq, a, tau in zip(r.q, r.dq, ddq, r.tau):
+        (m11, m12, m22), (c11, c12, c21, c22), (g1, g2) = arm_terms(*q, *dq)
+        out.append([m11 * a[0] + m12 * a[1] + c11 * dq[0] + c12 * dq[1] + g1 - tau[0],
+                    m12 * a[0] + m22 * a[1] + c21 * dq[0] + c22 * dq[1] + g2 - tau[1]])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("sensing", [None, {"noise": {"q": 1e-4, "dq": 1e-3}, "seed": 4}], ids=["exact", "sensed"])
+def test_a_plant_on_another_model_logs_the_lumped_f_of_the_nominal_model(sensing):
+    # paper_case2_mismatch: the plant is a heavier arm with a payload and friction, on a model
+    # of its own; its disturbance_torque() knows only the friction. The logged f must be the
+    # lumped f of the nominal model at the true state (module docstring of blf_pin.simulate),
+    # which carries the mismatch; with sensing too (the controller's terms are at the measured
+    # state there, so f comes from the nominal inverse dynamics at the true one)
+    from blf_pin import Controller, simulate
+    from blf_pin.scenario import scenario_from_dict
+
+    data = read_scenario(SCENARIOS / "paper_case2_mismatch.yaml")
+    data.update(duration=0.3, sensing=sensing)
+    s = scenario_from_dict(data, base_dir=SCENARIOS)
+    plant = _Recording(s.make_plant())
+    assert plant.model is not s.robot
+    r = simulate(plant, Controller.from_scenario(s), q0=s.q0, dq0=s.dq0, duration=s.duration,
+                 sensing=s.make_sensing())
+    assert r.completed and len(plant.ddq) == r.steps
+    expected = _nominal_f(r, plant.ddq)
+    # closed form against Pinocchio: rounding of O(10 N m) terms
+    np.testing.assert_allclose(r.f, expected, rtol=0, atol=1e-10)
+    # the mismatch is what f carries: far from the friction alone (what the plant's own
+    # disturbance_torque() would give: the mismatch scenario has no formula disturbance)
+    friction = np.array([plant.extra_torque(q, dq) for q, dq in zip(r.q, r.dq)])
+    assert np.abs(expected - friction).max() > 0.1
+
+
+def _sensed_case2(**changes):
+    # joint 1's bound widened to k_c = 0.7 (k_q ~ 0.56-0.61) while joint 2 keeps k_q(0) = 0.1:
+    # the joint that leaves is the one with the largest |e1| / k_q, not the largest |e1| k_q
+    data = read_scenario(SCENARIOS / "paper_case2.yaml")
+    data["constraint"]["k_c"]["offset"] = [0.7, 0.24]
+    for key, value in changes.items():
+        data[key] = value
+    return scenario_from_dict(data, base_dir=SCENARIOS)
+
+
+def test_a_measured_error_past_the_bound_says_when_where_and_by_how_much():
+    s = _sensed_case2(duration=1.0, sensing={"noise": {"q": 0.01}, "seed": 3})
+    r = run(s)
+    failure = r.failure
+    assert type(failure) is SimulationError
+    k = r.steps - 1
+    assert failure.step == k and failure.t == pytest.approx(k * s.dt, abs=1e-15)
+    # the true error is inside on both joints at that step; only the measured one left
+    assert (np.abs(r.e1[k]) / r.kq[k]).max() < 1.0
+    message = str(failure)
+    head = f"at t = {k * s.dt:.6g} s (step {k}) the measured error of joint joint2 left the bound (|e1| = "
+    assert message.startswith(head), message
+    tail = (f" >= k_q = {r.kq[k, 1]:.6g} as measured, {abs(r.e1[k, 1]):.6g} true): the barrier is not "
+            "defined there; the sensing noise or delay is too large for this bound")
+    assert message.endswith(tail), message
+    measured = float(message[len(head):-len(tail)])
+    # it left: |e1| >= k_q as measured, and by at most 6 sigma of the noise (0.01 rad)
+    assert r.kq[k, 1] <= measured <= abs(r.e1[k, 1]) + 0.06
+
+
+def test_a_true_breach_under_sensing_is_a_breach_not_a_sensing_failure():
+    # the quadratic law on the diverging loop (dt = 10 ms) crosses the bound gradually; with
+    # 1 nrad of noise the measured and true errors leave together: that is a breach of the true
+    # state, recorded as such (stop_on_breach=False: the law does not enforce the bound)
+    s = _case2(dt=0.01, duration=0.3, sensing={"noise": {"q": 1e-9}, "seed": 1})
+    r = run(s, barrier="quadratic", stop_on_breach=False)
+    breach = r.first_breach
+    assert isinstance(breach, ConstraintBreach)
+    assert r.failure is None or "measured error" not in str(r.failure)  # (it may diverge later)
+    k = breach.step
+    ratio = np.abs(r.e1[k]) / r.kq[k]
+    assert 1.0 <= ratio.max() < 2.0 ** 0.5  # a first crossing: u^2 in [1, 2)
+    assert (np.abs(r.e1[:k]) / r.kq[:k]).max() < 1.0
+
+
+@pytest.mark.parametrize(("torque", "side", "limit"), [(-0.8, "lower", -0.6), (3.0, "upper", 0.3)])
+def test_a_breach_of_an_asymmetric_limit_names_the_side_and_its_value(torque, side, limit):
+    # scenarios/joint_limits_2link.yaml with 1 N m on joint 2 and a constant load on it that
+    # pushes it out through one limit or the other ([-0.6, 0.3] rad in the file)
+    from blf_pin.scenario import scenario_from_dict
+
+    data = read_scenario(SCENARIOS / "joint_limits_2link.yaml")
+    data.update(duration=3.0, actuators={"effort": [9.5, 1.0], "saturation": "clip"})
+    data["disturbance"]["torque"] = [1.5, torque]
+    r = run(scenario_from_dict(data, base_dir=SCENARIOS))
+    breach = r.failure
+    assert isinstance(breach, ConstraintBreach) and breach.joint == "joint2"
+    k = breach.step
+    crossed, q, value = breach.limit
+    assert crossed == side and value == pytest.approx(limit, abs=1e-12)
+    assert q == pytest.approx(r.q[k, 1], abs=1e-15)
+    assert (q >= value) if side == "upper" else (q <= value)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.int64])
+def test_the_controllers_step_takes_arrays_of_other_dtypes_as_their_values(dtype):
+    # an ndarray of the right shape but another dtype is converted, not used as it is: the
+    # torque equals the one at the same values in float64 (exactly: the conversion is exact)
+    from blf_pin import Controller
+
+    # (joint 2's k_c widened to 0.5 + 0.05 sin t: q = 0 is inside its bound at t = 0, x_d = (0, 0.14))
+    s = _case2(duration=0.05, **{"constraint.k_c.offset": [0.24, 0.5]})
+    q = np.array([-0.08, 0.05]).astype(dtype) if dtype is np.float32 else np.array([0, 0], dtype=dtype)
+    dq = np.array([0.5, -0.25]).astype(dtype) if dtype is np.float32 else np.array([1, -1], dtype=dtype)
+    taus = []
+    for qq, vv in ((q, dq), (q.astype(float), dq.astype(float))):
+        ctrl = Controller.from_scenario(s)
+        ctrl.reset(s.q0, s.dq0)
+        taus.append(ctrl.step(0.0, qq, vv).copy())
+        assert ctrl.last.e1.dtype == np.float64
+    assert np.isfinite(taus[0]).all()
+    np.testing.assert_array_equal(taus[0], taus[1])
+
+
+def test_the_anti_windup_state_in_last_is_the_exact_hold_of_its_ode():
+    # paper case 3 clipped at 15 N m with the auxiliary compensation (K_xi = 20 1/s): after each
+    # step, last.xi is xi at the next step of xi' = -K_xi xi + M0(q_k)^-1 (tau_k - tau_cmd_k),
+    # solved exactly over the hold (docs/saturation.md), with M0 in closed form (tests/reference.py)
+    from reference import closed_form_M
+
+    from blf_pin import Controller, PinocchioPlant
+
+    data = read_scenario(SCENARIOS / "paper_case3_saturated.yaml")
+    data.update(duration=0.3, actuators={"effort": 15.0, "saturation": "clip", "compensation": "auxiliary",
+                                         "K_xi": 20.0})
+    s = scenario_from_dict(data, base_dir=SCENARIOS)
+    ctrl, plant = Controller.from_scenario(s), PinocchioPlant(s.robot, s.dt, s.disturbance)
+    plant.reset(s.q0, s.dq0)
+    ctrl.reset(plant.q, plant.dq)
+    decay = np.exp(-20.0 * s.dt)
+    xi = np.zeros(2)
+    saturated = 0
+    for k in range(300):
+        q = plant.q.copy()
+        tau = ctrl.step(k * s.dt, q, plant.dq).copy()
+        delta = tau - ctrl.last.tau_cmd
+        saturated += bool(np.any(delta != 0.0))
+        xi = decay * xi + (1.0 - decay) / 20.0 * np.linalg.solve(closed_form_M(q), delta)
+        # the closed-form M0 against Pinocchio's, and the order of operations: rounding
+        np.testing.assert_allclose(ctrl.last.xi, xi, rtol=1e-12, atol=1e-15)
+        plant.step(k * s.dt, tau)
+    assert saturated > 10 and np.abs(xi).max() > 1e-3  # the clip was active: xi is not trivially 0
+
+
+def test_simulate_refuses_what_it_cannot_run_by_name():
+    # each refusal of simulate(), word for word: the argument (key), what was expected, the value
+    from blf_pin import Controller, ModelError, PinocchioPlant, simulate
+
+    s = _case2(duration=0.05)
+    ctrl = Controller.from_scenario(s)
+    plant = PinocchioPlant(s.robot, s.dt, s.disturbance)
+    renamed = _Recording(plant)
+    renamed.joint_names = ("a", "b")
+
+    class NoDt:
+        def reset(self, q0, dq0): ...
+
+        def step(self, t, tau): ...
+
+    def call(**changes):
+        args = dict(plant=plant, controller=ctrl, q0=s.q0, dq0=s.dq0, duration=0.05)
+        args.update(changes)
+        return simulate(args.pop("plant"), args.pop("controller"), **args)
+
+    cases = [
+        (dict(controller=None), InputTypeError,
+         "controller: expected a Controller (blf_pin.Controller.from_scenario(scenario)), got NoneType"),
+        (dict(plant=None), InputTypeError, "plant: expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got NoneType"),
+        (dict(plant=NoDt()), InputTypeError, "plant: expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got NoDt"),
+        (dict(q0=[0.0, 0.0, 0.0]), ScenarioError, "q0: expected 2 values (one per joint), got shape (3,)"),
+        (dict(dq0=[0.0, np.inf]), ScenarioError, "dq0: must be finite, got inf (entry 1)"),
+        (dict(duration=0.0), ScenarioError, "duration: must be > 0, got 0.0"),
+        (dict(duration=0.0005), ScenarioError, "dt: must not exceed duration = 0.0005 s, got 0.001"),
+        (dict(duration=1e8), ScenarioError, "duration: duration / dt = 1e+11 steps is more than any run can log"),
+        (dict(duration=0.0105), ScenarioError, "dt: duration = 0.0105 s is not a whole number of steps of 0.001 s"),
+        (dict(duration=0.01 * (1 + 1e-8)), ScenarioError,
+         "dt: duration = 0.01 s is not a whole number of steps of 0.001 s"),
+        (dict(duration=0.01 * (1 + 1e-12)), None, None),  # a whole number of steps to rounding (q0 < 0 too)
+        (dict(callbacks="cb"), InputTypeError, "callbacks: expected a sequence of callables cb(step, t, q, x_d, e1, k_q)"),
+        (dict(callbacks=[print, 42]), InputTypeError,
+         "callbacks: expected a sequence of callables cb(step, t, q, x_d, e1, k_q)"),
+        (dict(sensing=object()), InputTypeError, "sensing: expected a Sensing (reset, measure), got object"),
+        (dict(plant=PinocchioPlant(s.robot, 0.002, s.disturbance)), ModelError,
+         "simulate: the plant's dt = 0.002 s differs from the controller's dt = 0.001 s"),
+        (dict(plant=renamed), ModelError,
+         "simulate: the plant's joints (a, b) differ from the controller's model (joint1, joint2)"),
+    ]
+    for changes, error, message in cases:
+        if error is None:
+            r = call(**changes)
+            assert r.steps >= 1, changes
+            continue
+        with pytest.raises(error) as info:
+            call(**changes)
+        assert type(info.value) is error and str(info.value) == message, (changes, str(info.value))
+
+
+def test_the_controller_refuses_parts_that_do_not_fit_by_name():
+    # Controller(...)'s refusals word for word: each part's kind, then each size against the model's
+    from blf_pin import Bound, Controller, ModelError, Sinusoid
+
+    s = _case2(duration=0.05)
+    law, ref, bound, dt = s.make_controller(), s.reference, s.bound, s.dt
+    names = f"the model {s.robot.name!r} has 2 (joint1, joint2)"
+
+    class Mute:  # an observer without advance
+        def reset(self, terms, dq0): ...
+
+        def estimate(self, terms, dq): ...
+
+    cases = [
+        ((None, law, ref, bound, dt), InputTypeError, "Controller.model: expected a RobotModel, got NoneType"),
+        ((s.robot, "law", ref, bound, dt), InputTypeError, "Controller.law: expected a BLFController, got str"),
+        ((s.robot, law, 0.1, bound, dt), InputTypeError, "Controller.reference: expected a Sinusoid, got float"),
+        ((s.robot, law, ref, None, dt), InputTypeError, "Controller.bound: expected a Bound, got NoneType"),
+        ((s.robot, law, ref, bound, dt, Mute()), InputTypeError,
+         "Controller.observer: expected an observer (reset, estimate, advance), got Mute"),
+        ((s.robot, law, ref, bound, "1ms"), InputTypeError, "Controller.dt: expected a number, got '1ms'"),
+        ((s.robot, law, ref, bound, -0.001), ScenarioError, "Controller.dt: must be > 0, got -0.001"),
+        ((s.robot, BLFController([1.0] * 3, [20.0] * 3), ref, bound, dt), ModelError,
+         f"Controller: law k1 has 3 joints, {names}"),
+        ((s.robot, law, Sinusoid(0.0, [0.1] * 3, 1.0, 0.0), bound, dt), ModelError,
+         f"Controller: reference has 3 joints, {names}"),
+        ((s.robot, law, ref, Bound(Sinusoid.constant(0.3, 3), 0.1, 0.0), dt), ModelError,
+         f"Controller: bound k_c has 3 joints, {names}"),
+        ((s.robot, law, ref, bound, dt, NonlinearObserver([20.0] * 3)), ModelError,
+         f"Controller: observer kf has 3 joints, {names}"),
+    ]
+    for args, error, message in cases:
+        with pytest.raises(error) as info:
+            Controller(*args)
+        assert type(info.value) is error and str(info.value) == message, (message, str(info.value))
+    ctrl = Controller(s.robot, law, ref, bound, 0.001, NonlinearObserver([20.0, 20.0]))  # all parts fit
+    assert ctrl.dt == 0.001 and ctrl.n == 2 and ctrl.joint_names == ("joint1", "joint2")
+
+
+def test_the_plant_refuses_what_it_cannot_use_by_name():
+    from blf_pin import Disturbance, ModelError, PinocchioPlant, Sinusoid
+
+    s = _case2(duration=0.05)
+    three = Sinusoid.constant(np.ones(3))
+    cases = [
+        (lambda: PinocchioPlant(s.robot, 0.0), ScenarioError, "PinocchioPlant.dt: must be > 0, got 0.0"),
+        (lambda: PinocchioPlant(s.robot, 1e-3, extra_torque=3.0), ModelError,
+         "PinocchioPlant: extra_torque = 3.0 must be a function (q, dq) -> torque"),
+        *((lambda name=name: PinocchioPlant(s.robot, 1e-3, Disturbance(**{name: three})), ModelError,
+           f"PinocchioPlant: disturbance {name} has 3 joints, the model 2") for name in ("M0", "C0", "torque")),
+        (lambda: PinocchioPlant(s.robot, 1e-3).step(0.0, np.zeros(2)), ModelError,
+         "PinocchioPlant.step: call reset(q0, dq0) first"),
+    ]
+    plant = PinocchioPlant(s.robot, 1e-3, s.disturbance)
+    cases += [
+        (lambda: plant.reset(np.zeros(3), np.zeros(2)), ModelError,
+         "PinocchioPlant.reset: q0 has shape (3,), the model has 2 joints"),
+        (lambda: plant.reset(np.zeros(2), [0.0]), ModelError,
+         "PinocchioPlant.reset: dq0 has shape (1,), the model has 2 joints"),
+        (lambda: (plant.reset(s.q0, s.dq0), plant.step(np.nan, np.zeros(2))), ModelError,
+         "PinocchioPlant.step: t = nan s is not finite"),
+        (lambda: plant.step(0.0, np.zeros(1)), ModelError, "PinocchioPlant.step: tau has shape (1,), the model has 2 joints"),
+        (lambda: plant.step(0.0, [[0.0, 0.0]]), ModelError,
+         "PinocchioPlant.step: tau has shape (1, 2), the model has 2 joints"),
+    ]
+    for make, error, message in cases:
+        with pytest.raises(error) as info:
+            make()
+        assert type(info.value) is error and str(info.value) == message, (message, str(info.value))
