@@ -223,3 +223,22 @@ def test_float32_inputs_are_computed_in_double_precision():
     v = Quadratic().value(u32, np.float32(1.0))
     assert v.dtype == np.float64
     np.testing.assert_array_equal(v, 0.5 * u64**2)
+
+
+def test_u2max_per_run_is_each_rows_largest_u_squared():
+    # the batched simulator's breach test (blf_pin.batch): one max_j u_j^2 per run, NaN for a
+    # run whose state is not finite, against a plain loop over the rows
+    from blf_pin.barrier import u2max_per_run
+
+    u = np.array([[0.5, -0.9, 0.1], [-0.2, 0.0, 0.3], [0.4, np.nan, 0.0], [1.5, 0.2, -0.1]])
+    out = u2max_per_run(u)
+    assert out.shape == (4,)
+    expected = [max(x * x for x in row) if all(np.isfinite(row)) else np.nan for row in u.tolist()]
+    np.testing.assert_array_equal(out, expected)
+
+
+def test_an_unknown_barrier_is_named_in_at_most_60_characters():
+    name = "x" * 100
+    with pytest.raises(ValueError) as info:
+        make_barrier(name)
+    assert str(info.value) == "barrier: unknown barrier '" + "x" * 59 + "; known: improved_log, log, tan, quadratic"
