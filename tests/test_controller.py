@@ -250,3 +250,35 @@ def test_an_observer_never_reset_is_one_reset_at_rest(kind):
         np.testing.assert_array_equal(a, b)  # the same state: the same operations
         fresh.advance(tau, 0.001)
         reset.advance(tau, 0.001)
+
+
+def test_observers_for_a_batch_are_each_rows_observer():
+    # NonlinearObserver.for_batch (the batched simulator's): kf of shape (B, n), each row's
+    # estimates and steps those of the single observer with that row's gains; a bad row is
+    # refused as a single observer's kf would be
+    from blf_pin import NonlinearObserver, ScenarioError
+
+    kf = np.array([[20.0, 5.0], [3.0, 0.5], [1.0, 40.0]])
+    batch = NonlinearObserver.for_batch(kf)
+    singles = [NonlinearObserver(row) for row in kf]
+    rng = np.random.default_rng(8)
+    p0 = rng.normal(size=(3, 2))
+    batch.reset_from(p0)
+    for obs, p in zip(singles, p0):
+        obs.reset_from(p)
+    for _ in range(4):
+        p, nle, tau = rng.normal(size=(3, 2)), rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
+        fhat = batch.estimate_from(p, nle)
+        assert fhat.shape == (3, 2) and fhat.dtype == np.float64
+        for i, obs in enumerate(singles):
+            # the same elementwise operations on the same values: the same bits
+            np.testing.assert_array_equal(fhat[i], obs.estimate_from(p[i], nle[i]))
+        batch.advance(tau, 0.002)
+        for i, obs in enumerate(singles):
+            obs.advance(tau[i], 0.002)
+            np.testing.assert_array_equal(batch.delta[i], obs.delta)
+    one = NonlinearObserver.for_batch([20.0, 5.0])  # one run: a batch of one
+    assert one.kf.shape == (1, 2) and one.delta.shape == (1, 2)
+    with pytest.raises(ScenarioError) as info:
+        NonlinearObserver.for_batch([[20.0, 5.0], [3.0, -1.0]])
+    assert str(info.value) == "NonlinearObserver.kf: must be finite and > 0, got -1.0 (entry 1)"
