@@ -282,3 +282,64 @@ def test_observers_for_a_batch_are_each_rows_observer():
     with pytest.raises(ScenarioError) as info:
         NonlinearObserver.for_batch([[20.0, 5.0], [3.0, -1.0]])
     assert str(info.value) == "NonlinearObserver.kf: must be finite and > 0, got -1.0 (entry 1)"
+
+
+def test_eq33_from_the_inverse_dynamics_of_alpha_dot():
+    # the batched route (BLFController.torque_from_id_into): given id_tau = C0 q' + G0 + M0 alpha'
+    # (one RNEA per run), tau = id_tau - K2 e2 - phi - f_hat, written out here; without an
+    # observer f_hat is None and nothing is subtracted
+    from reference_law import arm_terms
+
+    from blf_pin.controller import LawBuffers
+
+    ctrl = BLFController(np.array([1.8, 3.0]), np.array([20.0, 10.0]), make_barrier("improved_log"))
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        kq, dkq, ddkq = rng.uniform(0.05, 0.3, 2), rng.uniform(-0.2, 0.2, 2), rng.uniform(-0.3, 0.3, 2)
+        xd, dxd, ddxd = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+        q, dq = xd + rng.uniform(-0.9, 0.9, 2) * kq, rng.normal(size=2)
+        v = ctrl.virtual(q, dq, xd, dxd, ddxd, kq, dkq, ddkq)
+        (m11, m12, m22), (c11, c12, c21, c22), (g1, g2) = arm_terms(*q, *dq)
+        id_tau = np.array([m11 * v.dalpha[0] + m12 * v.dalpha[1] + c11 * dq[0] + c12 * dq[1] + g1,
+                           m12 * v.dalpha[0] + m22 * v.dalpha[1] + c21 * dq[0] + c22 * dq[1] + g2])
+        for f_hat in (rng.normal(size=2), None):
+            out = LawBuffers(v.e1, v.de1, v.alpha, v.dalpha, v.e2, v.phi, np.full(2, np.nan), np.empty(2),
+                             np.empty(2))
+            given = id_tau.copy()
+            tau = ctrl.torque_from_id_into(out, given, f_hat)
+            expected = id_tau - np.array([20.0, 10.0]) * v.e2 - v.phi - (0.0 if f_hat is None else f_hat)
+            assert tau is out.tau
+            np.testing.assert_allclose(tau, expected, rtol=1e-14, atol=1e-12)  # rounding of O(10) terms
+            np.testing.assert_array_equal(given, id_tau)  # its input left as it was
+
+
+def test_laws_for_a_batch_are_each_rows_law():
+    # BLFController.for_batch: k1, K2 of shape (B, n); virtual_into over (B, n) buffers gives each
+    # row the single law's values with that row's gains (and u2max over all rows); a bad row is
+    # refused as one law's gains would be
+    from blf_pin import ScenarioError
+    from blf_pin.controller import LawBuffers
+
+    k1, K2 = np.array([[1.8, 3.0], [0.5, 2.0], [4.0, 1.0]]), np.array([[20.0, 10.0], [5.0, 7.0], [1.0, 30.0]])
+    b = make_barrier("improved_log")
+    batch = BLFController.for_batch(k1, K2, b)
+    assert batch.k1.shape == batch.K2.shape == (3, 2)
+    rng = np.random.default_rng(13)
+    kq, dkq, ddkq = rng.uniform(0.05, 0.3, (3, 2)), rng.uniform(-0.2, 0.2, (3, 2)), rng.uniform(-0.3, 0.3, (3, 2))
+    xd, dxd, ddxd = rng.normal(size=(3, 2)), rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
+    q, dq = xd + rng.uniform(-0.9, 0.9, (3, 2)) * kq, rng.normal(size=(3, 2))
+    out = LawBuffers.full((3, 2))
+    np.subtract(q, xd, out.e1)
+    np.subtract(dq, dxd, out.de1)
+    u2max = batch.virtual_into(out, dq, dxd, ddxd, kq, dkq, ddkq)
+    singles = [BLFController(k1[i], K2[i], b).virtual(q[i], dq[i], xd[i], dxd[i], ddxd[i], kq[i], dkq[i], ddkq[i])
+               for i in range(3)]
+    for i, v in enumerate(singles):
+        for name in ("alpha", "dalpha", "e2", "phi"):
+            # elementwise the same operations; only the barrier's series/closed-form choice is
+            # made over the whole batch, which moves the last bits
+            np.testing.assert_allclose(getattr(out, name)[i], getattr(v, name), rtol=1e-13, atol=1e-13)
+    assert u2max == pytest.approx(max(v.u2max for v in singles), rel=1e-15)
+    with pytest.raises(ScenarioError) as info:
+        BLFController.for_batch([[1.8, 3.0], [-1.0, 2.0]], K2[:2])
+    assert str(info.value) == "BLFController.k1: must be finite and > 0, got -1.0 (entry 0)"
