@@ -321,9 +321,11 @@ def test_laws_for_a_batch_are_each_rows_law():
     from blf_pin.controller import LawBuffers
 
     k1, K2 = np.array([[1.8, 3.0], [0.5, 2.0], [4.0, 1.0]]), np.array([[20.0, 10.0], [5.0, 7.0], [1.0, 30.0]])
-    b = make_barrier("improved_log")
+    b = make_barrier("tan")  # not the default barrier: the batch must take the one given
     batch = BLFController.for_batch(k1, K2, b)
-    assert batch.k1.shape == batch.K2.shape == (3, 2)
+    assert batch.k1.shape == batch.K2.shape == (3, 2) and batch.barrier is b
+    one = BLFController.for_batch([1.8, 3.0], [20.0, 10.0])  # one run: a batch of one
+    assert one.k1.shape == one.K2.shape == (1, 2)
     rng = np.random.default_rng(13)
     kq, dkq, ddkq = rng.uniform(0.05, 0.3, (3, 2)), rng.uniform(-0.2, 0.2, (3, 2)), rng.uniform(-0.3, 0.3, (3, 2))
     xd, dxd, ddxd = rng.normal(size=(3, 2)), rng.normal(size=(3, 2)), rng.normal(size=(3, 2))
@@ -340,6 +342,11 @@ def test_laws_for_a_batch_are_each_rows_law():
             # made over the whole batch, which moves the last bits
             np.testing.assert_allclose(getattr(out, name)[i], getattr(v, name), rtol=1e-13, atol=1e-13)
     assert u2max == pytest.approx(max(v.u2max for v in singles), rel=1e-15)
-    with pytest.raises(ScenarioError) as info:
-        BLFController.for_batch([[1.8, 3.0], [-1.0, 2.0]], K2[:2])
-    assert str(info.value) == "BLFController.k1: must be finite and > 0, got -1.0 (entry 0)"
+    for bad_k1, bad_K2, message in [
+        ([[1.8, 3.0], [-1.0, 2.0]], K2[:2], "BLFController.k1: must be finite and > 0, got -1.0 (entry 0)"),
+        ([[-1.0, 3.0], [1.8, 2.0]], K2[:2], "BLFController.k1: must be finite and > 0, got -1.0 (entry 0)"),
+        (k1[:2], [[20.0, 0.0], [5.0, 7.0]], "BLFController.K2: must be finite and > 0, got 0.0 (entry 1)"),
+    ]:  # a bad row, the first or another, is refused
+        with pytest.raises(ScenarioError) as info:
+            BLFController.for_batch(bad_k1, bad_K2)
+        assert str(info.value) == message
