@@ -607,3 +607,20 @@ def test_the_plant_refuses_what_it_cannot_use_by_name():
         with pytest.raises(error) as info:
             make()
         assert type(info.value) is error and str(info.value) == message, (message, str(info.value))
+
+
+def test_ctrl_c_in_the_first_plant_step_keeps_an_empty_result():
+    # a KeyboardInterrupt before any step was completed (here from the plant's first step):
+    # Interrupted at t = 0 and a result of no rows, not a TypeError from the bookkeeping
+    from blf_pin import Controller, PinocchioPlant, simulate
+
+    s = _case2(duration=0.05)
+
+    class Stopped(_Recording):
+        def step(self, t, tau):
+            raise KeyboardInterrupt
+
+    r = simulate(Stopped(PinocchioPlant(s.robot, s.dt, s.disturbance)), Controller.from_scenario(s), q0=s.q0,
+                 dq0=s.dq0, duration=s.duration)
+    assert isinstance(r.failure, Interrupted) and r.failure.t == 0.0
+    assert r.steps == 0 and r.q.shape == (0, 2)
