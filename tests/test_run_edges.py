@@ -624,3 +624,15 @@ def test_ctrl_c_in_the_first_plant_step_keeps_an_empty_result():
                  dq0=s.dq0, duration=s.duration)
     assert isinstance(r.failure, Interrupted) and r.failure.t == 0.0
     assert r.steps == 0 and r.q.shape == (0, 2)
+
+
+def test_callbacks_see_each_steps_reference_and_bound():
+    # cb(step, t, q, x_d, e1, k_q): x_d = 0.14 (sin t, cos t) and k_q = k_c - X1 =
+    # (0.1 + 0.05 cos t, 0.1 + 0.05 sin t) of paper_case2.yaml, written out here (rounding of sin)
+    s = _case2(duration=0.05)
+    seen = []
+    r = run(s, callbacks=[lambda k, t, q, xd, e1, kq: seen.append((t, xd.copy(), kq.copy()))])
+    assert len(seen) == r.steps
+    for t, xd, kq in seen:
+        np.testing.assert_allclose(xd, [0.14 * np.sin(t), 0.14 * np.cos(t)], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(kq, [0.1 + 0.05 * np.cos(t), 0.1 + 0.05 * np.sin(t)], rtol=0, atol=1e-15)
