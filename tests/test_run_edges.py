@@ -636,3 +636,25 @@ def test_callbacks_see_each_steps_reference_and_bound():
     for t, xd, kq in seen:
         np.testing.assert_allclose(xd, [0.14 * np.sin(t), 0.14 * np.cos(t)], rtol=0, atol=1e-15)
         np.testing.assert_allclose(kq, [0.1 + 0.05 * np.cos(t), 0.1 + 0.05 * np.sin(t)], rtol=0, atol=1e-15)
+
+
+def test_a_torque_that_stops_being_finite_at_the_last_step_is_found_there():
+    # the last step's torque is checked on its own (no later q would show it): a plant whose
+    # joint 2 velocity jumps to 1e200 rad/s (finite) after its first step makes C0 q' q' and so
+    # tau_1 overflow at the last step of a one-step run while q_1 stays inside the bound
+    from blf_pin import Controller, PinocchioPlant, simulate
+
+    s = _case2(duration=0.001)
+
+    class Kicked(_Recording):
+        @property
+        def dq(self):
+            return self.plant.dq + (np.array([0.0, 1e200]) if self.ddq else 0.0)
+
+    r = simulate(Kicked(PinocchioPlant(s.robot, s.dt, s.disturbance)), Controller.from_scenario(s), q0=s.q0,
+                 dq0=s.dq0, duration=s.duration)
+    assert type(r.failure) is SimulationError and r.steps == 2
+    assert np.isfinite(r.q).all() and np.isfinite(r.tau[0]).all() and not np.isfinite(r.tau[1]).all()
+    joint = r.joint_names[int(np.argmin(np.isfinite(r.tau[1])))]
+    assert r.failure.step == 1 and r.failure.t == pytest.approx(0.001, abs=1e-15)
+    assert str(r.failure) == f"a value stopped being finite at t = 0.001 s (step 1), joint {joint}"
