@@ -490,7 +490,7 @@ def test_simulate_refuses_what_it_cannot_run_by_name():
     from blf_pin import Controller, ModelError, PinocchioPlant, simulate
 
     s = _case2(duration=0.05)
-    ctrl = Controller.from_scenario(s)
+    ctrl, law = Controller.from_scenario(s), s.make_controller()
     plant = PinocchioPlant(s.robot, s.dt, s.disturbance)
     renamed = _Recording(plant)
     renamed.joint_names = ("a", "b")
@@ -508,6 +508,8 @@ def test_simulate_refuses_what_it_cannot_run_by_name():
     cases = [
         (dict(controller=None), InputTypeError,
          "controller: expected a Controller (blf_pin.Controller.from_scenario(scenario)), got NoneType"),
+        (dict(controller=law), InputTypeError,
+         "controller: expected a Controller (blf_pin.Controller.from_scenario(scenario)), got BLFController"),
         (dict(plant=None), InputTypeError, "plant: expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got NoneType"),
         (dict(plant=NoDt()), InputTypeError, "plant: expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got NoDt"),
         (dict(q0=[0.0, 0.0, 0.0]), ScenarioError, "q0: expected 2 values (one per joint), got shape (3,)"),
