@@ -514,6 +514,8 @@ def test_simulate_refuses_what_it_cannot_run_by_name():
         (dict(plant=NoDt()), InputTypeError, "plant: expected a plant (reset, step, q, dq, dt: blf_pin.Plant), got NoDt"),
         (dict(q0=[0.0, 0.0, 0.0]), ScenarioError, "q0: expected 2 values (one per joint), got shape (3,)"),
         (dict(dq0=[0.0, np.inf]), ScenarioError, "dq0: must be finite, got inf (entry 1)"),
+        (dict(dq0=[0.0, 0.0, 0.0]), ScenarioError, "dq0: expected 2 values (one per joint), got shape (3,)"),
+        (dict(q0=[-0.08, 0.05], dq0=[-1.0, 0.0]), None, None),  # q0, dq0 may be negative
         (dict(duration=0.0), ScenarioError, "duration: must be > 0, got 0.0"),
         (dict(duration=0.0005), ScenarioError, "dt: must not exceed duration = 0.0005 s, got 0.001"),
         (dict(duration=1e8), ScenarioError, "duration: duration / dt = 1e+11 steps is more than any run can log"),
