@@ -527,6 +527,7 @@ def test_simulate_refuses_what_it_cannot_run_by_name():
         (dict(callbacks=[print, 42]), InputTypeError,
          "callbacks: expected a sequence of callables cb(step, t, q, x_d, e1, k_q)"),
         (dict(sensing=object()), InputTypeError, "sensing: expected a Sensing (reset, measure), got object"),
+        (dict(sensing=NoDt()), InputTypeError, "sensing: expected a Sensing (reset, measure), got NoDt"),  # no measure
         (dict(plant=PinocchioPlant(s.robot, 0.002, s.disturbance)), ModelError,
          "simulate: the plant's dt = 0.002 s differs from the controller's dt = 0.001 s"),
         (dict(plant=renamed), ModelError,
