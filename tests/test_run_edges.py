@@ -663,3 +663,25 @@ def test_a_torque_that_stops_being_finite_at_the_last_step_is_found_there():
     joint = r.joint_names[int(np.argmin(np.isfinite(r.tau[1])))]
     assert r.failure.step == 1 and r.failure.t == pytest.approx(0.001, abs=1e-15)
     assert str(r.failure) == f"a value stopped being finite at t = 0.001 s (step 1), joint {joint}"
+
+
+def test_the_controllers_reset_refuses_what_it_cannot_use_by_name():
+    from blf_pin import Controller, ModelError
+
+    s = _case2(duration=0.05)
+    ctrl = Controller.from_scenario(s)
+    cases = [
+        ((np.zeros(3), s.dq0), ModelError, "Controller.reset: q0 has shape (3,), expected (2,) for joints joint1, joint2"),
+        ((s.q0, [0.0]), ModelError, "Controller.reset: dq0 has shape (1,), expected (2,) for joints joint1, joint2"),
+        (("here", s.dq0), ModelError, "Controller.reset: q0 = 'here' is not an array of 2 numbers"),
+        ((s.q0, [0.0, np.nan]), SimulationError, "Controller.reset: dq of joint joint2 is nan at t = 0 s"),
+        (([np.inf, 0.0], s.dq0), SimulationError, "Controller.reset: q of joint joint1 is inf at t = 0 s"),
+    ]
+    for args, error, message in cases:
+        with pytest.raises(error) as info:
+            ctrl.reset(*args)
+        assert type(info.value) is error and str(info.value) == message, (message, str(info.value))
+        if error is SimulationError:
+            assert info.value.t == 0.0 and info.value.step == 0
+    ctrl.reset([-0.08, 0.05], [0, 0])  # lists (of ints too) are taken as arrays
+    assert np.isfinite(ctrl.step(0.0, s.q0, s.dq0)).all()
