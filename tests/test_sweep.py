@@ -12,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -536,3 +537,33 @@ def test_scenario_warnings_go_to_the_rows_and_the_base_ones_are_printed_once(tmp
     assert "observer.kf" in rows[1]["warnings"]  # the base's warning holds for every run
     warned = [line for line in err.splitlines() if "warning" in line.lower()]
     assert len(warned) == 1 and warned[0].startswith("warning: base scenario: ") and "observer.kf" in warned[0]
+
+
+@pytest.mark.parametrize("kind", ["uniform", "normal"])
+@pytest.mark.parametrize("width", [None, 3])
+def test_draws_taken_a_block_at_a_time_are_the_one_shot_draws(kind, width):
+    # A sweep of 10^5 runs holds 4,096 draws at a time (issue 11's bounded memory); the runs'
+    # values must be those of one array drawn at once from the same seed, to the bit.
+    from blf_pin.study.spec import Axis
+
+    a, b = ([-1.0, 0.0, 2.0], [1.0, 0.5, 3.0]) if width else (-1.0, 1.0)
+    axis = Axis("initial.q" if width else "controller.k1", kind, a=a, b=b, width=width)
+    rng = np.random.default_rng([7, zlib.crc32(axis.key.encode("utf-8"))])
+    shape = (10_000,) if width is None else (10_000, width)
+    one_shot = (rng.uniform(a, b, size=shape) if kind == "uniform" else rng.normal(a, b, size=shape)).tolist()
+    assert axis.draw(7, 10_000) == one_shot
+    assert [v for blk in axis.draws(7, 10_000, block=333) for v in blk] == one_shot
+
+
+def test_the_runs_of_a_sweep_of_many_samples_repeat_the_draws_at_each_grid_point():
+    from blf_pin.study.spec import _BLOCK
+
+    n = _BLOCK + 17  # across a block boundary
+    sw = sweep_from_dict({"version": 1, "name": "blocks", "scenario": str(SCENARIOS / "paper_case2.yaml"),
+                          "samples": n, "seed": 3,
+                          "vary": {"controller.k1": {"uniform": {"low": 1.0, "high": 2.0}},
+                                   "controller.K2": {"grid": [10, 20]}}}, base_dir=SCENARIOS)
+    runs = list(sw.runs())
+    k1 = [r.overrides["controller.k1"] for r in runs]
+    assert len(runs) == 2 * n and [r.run for r in runs] == list(range(2 * n))
+    assert k1[:n] == k1[n:] == sw.random_axes[0].draw(3, n)

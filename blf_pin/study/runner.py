@@ -17,6 +17,7 @@ import sys
 import time
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from itertools import islice
 from pathlib import Path
 from typing import Any
 
@@ -131,7 +132,7 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
     bar = _Progress(sweep.name, total, len(done_rows), _auto(progress))
     counts = _Counts.of(done_rows.values())
     writer = TableFile(csv_path, header) if csv_path is not None else None
-    fresh: dict[int, dict[str, Any]] = {}
+    fresh: list[dict[str, Any]] = []  # the rows run now (chunks never overlap)
     backend = None
     aborted = True
     t0 = time.perf_counter()
@@ -146,9 +147,8 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
                 full = [_complete(header, {"run": r["run"], **sweep.cells(specs[r["run"]]), **r}) for r in rows]
                 if writer is not None:
                     writer.append(full)
-                for r in full:
-                    fresh[r["run"]] = r
-                    outcome.run_steps += r.get("steps") or 0
+                fresh.extend(full)
+                outcome.run_steps += sum(r.get("steps") or 0 for r in full)
                 counts.add(full)
                 bar.update(len(full), counts)
         aborted = False
@@ -165,7 +165,11 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
                 else len(done_rows) + len(fresh)
             raise SweepInterrupted(done, total, csv_path) from None
     outcome.ran = len(fresh)
-    outcome.rows = sorted([*done_rows.values(), *fresh.values()], key=lambda r: r["run"])
+    rows = outcome.rows = fresh  # no second index of the rows: a sweep's memory is its table (issue 11)
+    if done_rows:
+        rows.extend(done_rows.values())
+    if any(a["run"] > b["run"] for a, b in zip(rows, islice(rows, 1, None))):  # chunks from several workers
+        rows.sort(key=_run_of)
     if out is not None and outcome.complete:
         write_sorted(csv_path, header, outcome.rows)  # type: ignore[arg-type]
         from .report import write_report
@@ -241,6 +245,10 @@ def _check_meta(path: Path, sweep: Sweep) -> None:
         raise ScenarioError(f"--resume: the sweep or its base scenario changed since the table was started "
                             f"({meta.get('sweep_file', '?')}, digest {digest[:12]} != {sweep.digest[:12]}); "
                             "choose another --out, or remove it to start again", file=str(path.parent / CSV_NAME))
+
+
+def _run_of(row: dict[str, Any]) -> int:
+    return row["run"]
 
 
 @dataclass

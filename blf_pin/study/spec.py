@@ -59,6 +59,9 @@ DEFAULT_METRIC = "max_e1_over_kq"
 DEFAULT_TRANSIENT = 5.0  # [s], as blf-pin run's metrics
 
 
+_BLOCK = 4096  # draws held at a time (Axis.draws)
+
+
 @dataclass(frozen=True)
 class Axis:
     """One varied key: a grid of values, or a distribution (`a`, `b` = low, high or mean, std)."""
@@ -91,12 +94,19 @@ class Axis:
 
     def draw(self, seed: int, samples: int) -> list[Any]:
         """`samples` draws (floats, or lists of floats), reproducible from (seed, key)."""
+        return [value for block in self.draws(seed, samples) for value in block]
+
+    def draws(self, seed: int, samples: int, block: int = 4096) -> Iterator[list[Any]]:
+        """The same draws as `draw`, `block` at a time (a sweep of 10^5 runs never holds them all:
+        numpy's Generator fills an array in order, so consecutive blocks are the one array's rows)."""
         rng = np.random.default_rng([seed, zlib.crc32(self.key.encode("utf-8"))])
-        shape = (samples,) if self.width is None else (samples, self.width)
         a = np.asarray(self.a, dtype=float)
         b = np.asarray(self.b, dtype=float)
-        x = rng.uniform(a, b, size=shape) if self.kind == "uniform" else rng.normal(a, b, size=shape)
-        return x.tolist()
+        for start in range(0, samples, block):
+            size = min(block, samples - start)
+            shape = (size,) if self.width is None else (size, self.width)
+            x = rng.uniform(a, b, size=shape) if self.kind == "uniform" else rng.normal(a, b, size=shape)
+            yield x.tolist()
 
 
 @dataclass(frozen=True)
@@ -169,15 +179,19 @@ class Sweep:
     def runs(self, skip: frozenset[int] | set[int] = frozenset()) -> Iterator[RunSpec]:
         """The runs in id order, except those in `skip`."""
         samples = self.samples or 1
-        draws = {a.key: a.draw(self.seed or 0, samples) for a in self.random_axes}
         grid = itertools.product(*(a.values for a in self.grid_axes))
         for point, values in enumerate(grid):
             fixed = dict(zip((a.key for a in self.grid_axes), values))
+            # every grid point takes the same draws: drawn again per point, a block at a time
+            blocks = {a.key: a.draws(self.seed or 0, samples, _BLOCK) for a in self.random_axes}
+            draws: dict[str, list[Any]] = {}
             for s in range(samples):
+                if s % _BLOCK == 0:
+                    draws = {key: next(it) for key, it in blocks.items()}
                 run = point * samples + s
                 if run in skip:
                     continue
-                overrides = {a.key: fixed[a.key] if not a.random else draws[a.key][s] for a in self.axes}
+                overrides = {a.key: fixed[a.key] if not a.random else draws[a.key][s % _BLOCK] for a in self.axes}
                 yield RunSpec(run, point, s if self.samples else None, overrides)
 
     def cells(self, overrides: Mapping[str, Any]) -> dict[str, Any]:
