@@ -22,8 +22,11 @@ $(VENV)/.test: $(VENV)/.base pyproject.toml
 demo: $(VENV)/.fast
 	$(VENV)/bin/blf-pin run scenarios/paper_case2.yaml
 
+# The suite on 2 pytest-xdist workers; the tests that time the wall clock or a signal's
+# latency (marked `serial`) run one after another on one of them (tests/conftest.py).
+TEST_WORKERS ?= 2
 test: $(VENV)/.test
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # the JSON Schema and README's key table, from blf_pin/scenario_format.py (a test checks them)
 schema: $(VENV)/.base

@@ -17,6 +17,15 @@ from reference import SCENARIOS, TWO_LINK
 TRANSIENT = 2.0  # [s]
 
 
+def pytest_collection_modifyitems(config, items):
+    """`make test` runs the suite on 2 pytest-xdist workers (--dist loadgroup): the tests that
+    time the wall clock or a signal's latency (marked serial) share one group, so no two of
+    them run at once and each has a core beside at most one other test."""
+    for item in items:
+        if item.get_closest_marker("serial") is not None:
+            item.add_marker(pytest.mark.xdist_group("serial"))
+
+
 @pytest.fixture(scope="session")
 def two_link():
     from blf_pin.model import RobotModel

@@ -182,6 +182,7 @@ def test_every_exported_name_resolves():
         assert getattr(blf_pin, name) is not None, name
 
 
+@pytest.mark.serial
 def test_ctrl_c_keeps_what_was_computed(tmp_path):
     # A real SIGINT to a real run: the files hold every step up to the interrupt; exit 130.
     import signal

@@ -239,6 +239,7 @@ def test_from_scenario_and_construction_errors(case2):
         Controller(case2.robot, ctrl.law, case2.reference, 0.2, case2.dt)
 
 
+@pytest.mark.serial
 def test_a_step_costs_well_under_the_control_period(case2, mid_state):
     # ~30 us on this machine (README); 250 us (a quarter of the 1 ms period) leaves room
     # for a machine loaded 5-fold and still fails a step that became 10x slower.

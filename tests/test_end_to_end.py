@@ -84,6 +84,7 @@ def test_initial_error_just_inside_the_bound_runs(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- --realtime
+@pytest.mark.serial
 def test_realtime_factor_paces_the_run(tmp_path, capsys):
     # 6 s of simulated time at 4x real time: 1.5 s of wall time, within 10 %. As fast as it
     # can, the run takes 0.3-0.6 s (50-100 us/step on this machine), and at 1x it would take

@@ -271,6 +271,7 @@ def test_compare_in_worker_processes_reports_failures_in_one_line(tmp_path):
         assert_consistent(out / b, complete=False)
 
 
+@pytest.mark.serial
 def test_a_worker_killed_mid_run_is_one_line_and_no_process_is_left(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, duration=60.0, observer=None, disturbance=None), "--out", out,
@@ -484,6 +485,7 @@ def test_the_python_api_refuses_to_replace_a_folder_of_other_files(tmp_path):
     assert (tmp_path / "mine" / "thesis.tex").read_text() == "years of work\n"
 
 
+@pytest.mark.serial
 def test_a_kill_between_files_leaves_the_previous_set_whole(tmp_path):
     out = tmp_path / "out"
     assert blf("run", scenario(tmp_path, duration=1.0, observer=None), "--out", out, "--no-plots").returncode == 0
@@ -518,6 +520,7 @@ def _mtimes(folder: Path, pattern: str) -> list[int]:
 SLOW = {"duration": 60.0, "observer": None, "disturbance": None}  # 60,001 cheap steps
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
 def test_a_signal_stops_a_run_which_keeps_every_step(tmp_path, sig, code):
     out = tmp_path / "out"
@@ -531,6 +534,7 @@ def test_a_signal_stops_a_run_which_keeps_every_step(tmp_path, sig, code):
     assert 0 < m["steps"] < m["planned_steps"]
 
 
+@pytest.mark.serial
 def test_sigterm_to_compare_ends_it_and_its_workers_within_2_s_keeping_finished_runs(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, **SLOW), "--out", out, "--barriers", "quadratic,log,tan",
@@ -553,6 +557,7 @@ def test_sigterm_to_compare_ends_it_and_its_workers_within_2_s_keeping_finished_
     no_litter(tmp_path, {"s.yaml", "cmp"})
 
 
+@pytest.mark.serial
 def test_ctrl_c_to_compare_ends_its_workers_within_2_s(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, **SLOW), "--out", out, "--barriers", "improved_log,log",
@@ -570,6 +575,7 @@ def test_ctrl_c_to_compare_ends_its_workers_within_2_s(tmp_path):
     no_litter(tmp_path, {"s.yaml"})
 
 
+@pytest.mark.serial
 def test_ctrl_c_on_compare_jobs_1_stops_everything(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, **SLOW), "--out", out, "--barriers", "quadratic,improved_log",
@@ -584,6 +590,7 @@ def test_ctrl_c_on_compare_jobs_1_stops_everything(tmp_path):
     assert not (out / "comparison.csv").exists()
 
 
+@pytest.mark.serial
 def test_ctrl_c_while_the_files_are_written_leaves_a_whole_set(tmp_path):
     out = tmp_path / "out"  # 30,001 rows take ~0.3 s to write
     proc = Proc("run", scenario(tmp_path, **{**SLOW, "duration": 30.0}), "--out", out, "--no-plots")
@@ -599,6 +606,7 @@ def test_ctrl_c_while_the_files_are_written_leaves_a_whole_set(tmp_path):
     no_litter(tmp_path, {"s.yaml", "out"})
 
 
+@pytest.mark.serial
 def test_sigterm_during_view_stops_the_viewer_server(tmp_path):
     pytest.importorskip("meshcat")
     proc = Proc("run", scenario(tmp_path, **SLOW), "--out", tmp_path / "out", "--no-plots", "--view")
@@ -612,6 +620,7 @@ def test_sigterm_during_view_stops_the_viewer_server(tmp_path):
     assert_consistent(tmp_path / "out", complete=False)
 
 
+@pytest.mark.serial
 def test_deferred_holds_a_signal_until_the_section_ends():
     from blf_pin.interrupts import Terminated, deferred, handle_signals
 
@@ -625,6 +634,7 @@ def test_deferred_holds_a_signal_until_the_section_ends():
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored
 
 
+@pytest.mark.serial
 def test_deferred_without_the_cli_holds_ctrl_c_too():
     from blf_pin.interrupts import deferred
 
@@ -672,6 +682,7 @@ def test_the_loader_survives_what_a_file_can_hold(tmp_path, capfd, case):
     assert key in assert_bad_input(code, err, str(path))
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("case", ["alias_bomb_in_a_message", "huge_file", "dev_zero", "fifo", "folder"])
 def test_the_loader_neither_hangs_nor_runs_out_of_memory(tmp_path, case):
     # each in a process of its own (1 GiB of address space, 8 s): these hang or exhaust memory when unbounded

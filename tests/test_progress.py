@@ -9,6 +9,7 @@ import sys
 import time
 
 import numpy as np
+import pytest
 import yaml
 from reference import ROOT, SCENARIOS
 
@@ -57,6 +58,7 @@ def test_off_when_the_stream_is_not_a_terminal():
     assert progress_callbacks(10**6, file=Terminal(), enabled=False) == []
 
 
+@pytest.mark.serial
 def test_steps_between_looks_cost_one_comparison(monkeypatch):
     # The clock is read about 10 times per wall-clock second, not per step: count the reads.
     reads = []
@@ -72,6 +74,7 @@ def test_steps_between_looks_cost_one_comparison(monkeypatch):
     bar.close()
 
 
+@pytest.mark.serial
 def test_the_command_line_shows_the_bar_on_a_terminal_only(tmp_path):
     import pty
 

@@ -96,6 +96,7 @@ CASES = {
 }
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("case", list(CASES))
 def test_hostile_file_content_is_one_line_naming_the_problem(tmp_path, case):
     text, needle = CASES[case]
@@ -157,6 +158,7 @@ def test_a_file_over_the_size_limit_is_refused_before_reading(tmp_path):
     assert "a: unknown key" in _error(lambda: load_scenario(path))
 
 
+@pytest.mark.serial
 def test_the_cli_on_dev_zero_and_a_fifo_exits_2_at_once(tmp_path):
     fifo = tmp_path / "pipe.yaml"
     os.mkfifo(fifo)
@@ -193,6 +195,7 @@ def test_hostile_python_values_get_the_same_one_line_errors():
 
 
 # ------------------------------------------------------------------ show() and one_line()
+@pytest.mark.serial
 def test_show_is_bounded_before_any_repr():
     bomb: list = ["x"] * 10
     for _ in range(8):

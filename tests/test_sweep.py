@@ -337,6 +337,7 @@ def test_a_killed_sweep_resumes_to_the_complete_table(tmp_path, capsys):
     assert len(read_table(out / "sweep.csv", header)) == 12
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("backend", [["--jobs", "2"], ["--dask", "local:2"]], ids=["processes", "dask"])
 def test_ctrl_c_exits_130_keeping_finished_chunks_without_tracebacks(tmp_path, backend):
     if backend[0] == "--dask":
@@ -494,6 +495,7 @@ def test_missing_extras_are_one_line_errors(tmp_path, capsys, monkeypatch):
         blf_pin.sweep(path, jobs=1)
 
 
+@pytest.mark.serial
 def test_progress_is_a_tqdm_bar_on_a_terminal_and_plain_lines_otherwise(tmp_path, capsys):
     import fcntl
     import pty

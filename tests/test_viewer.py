@@ -109,6 +109,7 @@ def test_invalid_options_are_viewer_errors(robot):
 
 
 # ----------------------------------------------------------------------------- server
+@pytest.mark.serial
 def test_dead_zmq_url_fails_fast_with_a_clear_message(robot):
     url = f"tcp://127.0.0.1:{free_port()}"
     t0 = time.monotonic()
@@ -191,6 +192,7 @@ def scene_messages(ws_url: str, quiet: float = 1.0) -> list[dict]:
     return asyncio.run(receive())
 
 
+@pytest.mark.serial
 def test_stream_to_a_server_the_user_runs(robot):
     """--zmq-url: plain meshcat commands (no batches), and the user's server stays up."""
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
@@ -215,6 +217,7 @@ def test_stream_to_a_server_the_user_runs(robot):
         server.wait(timeout=5)
 
 
+@pytest.mark.serial
 def test_realtime_paces_simulated_time_against_the_wall_clock(robot):
     viewer = LiveViewer(robot, realtime=2.0)
     q = np.zeros(2)
@@ -277,6 +280,7 @@ def test_cli_record_writes_a_self_contained_replay(case2_replay):
     assert readout["ratio"][0][1] == pytest.approx(0.9, abs=1e-4) and readout["t"][-1] == pytest.approx(20.0)
 
 
+@pytest.mark.serial
 def test_cli_view_with_dead_zmq_url_exits_2_fast(tmp_path):
     url = f"tcp://127.0.0.1:{free_port()}"
     t0 = time.monotonic()
@@ -292,6 +296,7 @@ def test_cli_viewer_options_need_view(tmp_path):
     assert done.returncode == 2 and "--zmq-url needs --view" in done.stderr
 
 
+@pytest.mark.serial
 def test_cli_keep_open_serves_until_interrupted(tmp_path):
     import signal
     import urllib.request
@@ -329,6 +334,7 @@ def test_cli_view_streams_and_stops_its_server(tmp_path):
         assert s.connect_ex(("127.0.0.1", port)) != 0
 
 
+@pytest.mark.serial
 def test_cli_view_alone_on_a_terminal_serves_until_enter(tmp_path):
     # stdin a terminal (a pty): after the run the page stays up, the run says so, Enter stops it.
     import pty
@@ -397,6 +403,7 @@ def wait_shot(page, condition, timeout: float, what: str) -> bytes:
     return wait_for(attempt, timeout, what)
 
 
+@pytest.mark.serial
 @needs_browser
 def test_browser_live_page_shows_the_robot_and_follows_it(chromium, robot):
     import meshcat
@@ -427,6 +434,7 @@ def test_browser_live_page_shows_the_robot_and_follows_it(chromium, robot):
         viewer.close()
 
 
+@pytest.mark.serial
 @needs_browser
 def test_browser_replay_plays_offline(chromium, case2_replay):
     page = chromium.new_page(viewport=browser.VIEWPORT)
@@ -458,6 +466,7 @@ def _replay_clock(page) -> float:
     return float(match.group(1))
 
 
+@pytest.mark.serial
 @needs_browser
 def test_browser_replay_shows_simulated_time_and_the_bound_ratios(chromium, case2_replay):
     page = chromium.new_page(viewport=browser.VIEWPORT)

@@ -69,6 +69,7 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("delay", [0.05, 0.3, 0.6, 1.0])
 def test_sigterm_while_workers_send_large_results_ends_the_process_within_3_s(tmp_path, delay):
     # Results of 300 MB take ~0.1-0.5 s each to send: at some of these delays the signal lands
