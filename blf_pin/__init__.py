@@ -20,6 +20,7 @@ from .exceptions import (
     InputTypeError,
     Interrupted,
     MissingDependency,
+    MissingExtra,
     ModelError,
     ScenarioError,
     SimulationError,
@@ -49,7 +50,7 @@ def __getattr__(name: str):
 __all__ = [
     "BARRIERS", "BLFController", "Barrier", "BlfError", "BlfWarning", "Bound", "Comparison", "ConstraintBreach",
     "Controller", "Disturbance", "ImprovedLog", "InputTypeError", "Interrupted", "Log", "MissingDependency",
-    "ModelError", "NonlinearObserver", "PinocchioPlant", "Plant", "Quadratic", "RobotModel", "Scenario",
+    "MissingExtra", "ModelError", "NonlinearObserver", "PinocchioPlant", "Plant", "Quadratic", "RobotModel", "Scenario",
     "ScenarioError", "SimResult", "SimulationError", "Sinusoid", "Tan", "apply_overrides", "load_robot",
     "load_scenario", "load_sweep", "make_barrier", "run", "run_comparison", "scenario_from_dict", "simulate", "sweep",
 ]

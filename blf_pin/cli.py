@@ -26,7 +26,8 @@ from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
 from . import fast as _fast
-from .exceptions import BlfError, ConstraintBreach, Interrupted, ModelError, ScenarioError, SimulationError, printable
+from .exceptions import (BlfError, ConstraintBreach, Interrupted, MissingExtra, ModelError, ScenarioError, SimulationError,
+                         printable)
 from .interrupts import Terminated, deferred, handle_signals, last_signal
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -408,7 +409,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             args = _parser().parse_args(argv)
             return {"run": _cmd_run, "check": _cmd_check, "compare": _cmd_compare,
                     "sweep": _cmd_sweep}[args.command](args)
-        except (ScenarioError, ModelError) as error:
+        except (ScenarioError, ModelError, MissingExtra) as error:  # bad input (for this installation)
             _error(f"error: {error}")
             return EXIT_BAD_INPUT
         except SimulationError as error:

@@ -81,8 +81,28 @@ class Interrupted(SimulationError):
     """The user stopped the run (Ctrl-C, SIGTERM); the result holds every step up to then."""
 
 
-class MissingDependency(BlfError, ImportError):
-    """An optional dependency is not installed: the message names the extra that brings it."""
+class MissingExtra(BlfError, ImportError):
+    """An optional dependency is not installed. One line, the same for every extra:
+
+        <feature> needs <package>: pip install 'blf-pin[<extra>]'
+
+    prefixed with file and key (as ScenarioError) when a scenario asked for the feature.
+    The command line maps it to exit code 2 (bad input for this installation).
+    """
+
+    def __init__(self, feature: str, package: str, extra: str, *, file: str | None = None,
+                 key: str | None = None):
+        self.feature = feature
+        self.package = package
+        self.extra = extra
+        self.file = file
+        self.key = key
+        where = ": ".join(part for part in (file, key) if part)
+        message = f"{feature} needs {package}: pip install 'blf-pin[{extra}]'"
+        super().__init__(f"{where}: {message}" if where else message, name=package)
+
+
+MissingDependency = MissingExtra  # the earlier name (blf-pin 0.x): the same class
 
 
 class BlfWarning(UserWarning):

@@ -49,7 +49,8 @@ def _numba_present() -> bool:
 
 
 AVAILABLE: bool = _numba_present()  # numba is imported (and the kernels compiled) on first use only
-INSTALL_HINT = "numba is not installed: pip install 'blf-pin[fast]' (or pip install numba)"
+FEATURE = "the compiled step (blf_pin.fast.use(True))"
+INSTALL_HINT = f"{FEATURE} needs numba: pip install 'blf-pin[fast]'"  # str(MissingExtra(FEATURE, "numba", "fast"))
 _enabled: bool = AVAILABLE and os.environ.get("BLF_PIN_FAST", "1") != "0"
 _KERNELS: list[str] = []  # module functions compiled by _compile, helpers first
 _compiled = False
@@ -57,12 +58,12 @@ _compiled = False
 
 def use(flag: bool) -> bool:
     """Switch the compiled path on or off for controllers and plants made from now on; returns
-    the previous setting. Switching on without numba raises ModelError (one line: install it)."""
+    the previous setting. Switching on without numba raises MissingExtra (one line: install it)."""
     global _enabled
     if flag and not AVAILABLE:
-        from .exceptions import ModelError
+        from .exceptions import MissingExtra
 
-        raise ModelError(INSTALL_HINT)
+        raise MissingExtra(FEATURE, "numba", "fast")
     previous, _enabled = _enabled, bool(flag)
     return previous
 

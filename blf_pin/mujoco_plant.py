@@ -17,12 +17,12 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .exceptions import ModelError
+from .exceptions import MissingExtra, ModelError
 from .friction import Friction
 from .model import RobotModel
 from .urdf import UNBOUNDED
 
-INSTALL_HINT = "MuJoCo is not installed: pip install 'blf-pin[mujoco]' (or pip install mujoco)"
+FEATURE = "the MuJoCo plant"  # MissingExtra(FEATURE, "mujoco", "mujoco") when mujoco is not installed
 # MuJoCo's URDF compiler: keep one body per URDF link (fusestatic off), inertias as written
 # (no balancing), absolute mesh paths as blf_pin.urdf resolved them (no path stripping).
 _COMPILER = {"discardvisual": "true", "fusestatic": "false", "balanceinertia": "false", "strippath": "false",
@@ -33,7 +33,7 @@ def _import_mujoco():
     try:
         import mujoco
     except ImportError:
-        raise ModelError(INSTALL_HINT) from None
+        raise MissingExtra(FEATURE, "mujoco", "mujoco") from None
     return mujoco
 
 

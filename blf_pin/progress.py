@@ -10,6 +10,7 @@ a notebook), unless forced.
 
 from __future__ import annotations
 
+import importlib.util
 import io
 import os
 import sys
@@ -24,6 +25,13 @@ _NEVER = sys.maxsize
 
 _FORMAT = ("{desc}{percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} steps{postfix} "
            "[{elapsed} elapsed, ETA {remaining}, {rate_fmt}]")
+
+
+def _tqdm_present() -> bool:
+    try:
+        return importlib.util.find_spec("tqdm") is not None
+    except (ImportError, ValueError):  # e.g. sys.modules["tqdm"] = None
+        return False
 
 
 def _is_terminal(stream: IO[str]) -> bool:
@@ -47,7 +55,8 @@ class ProgressBar:
 
     steps: the run's control steps (t = 0 included); after: show the bar only for a run that
     will take longer than this [s of wall time]; enabled: None (default) for "when `file` is
-    a terminal", True or False to force it.
+    a terminal" (and tqdm is installed), True or False to force it (True without tqdm raises
+    MissingExtra).
     """
 
     def __init__(self, steps: int, *, name: str = "", after: float = 2.0, file: IO[str] | None = None,
@@ -56,6 +65,12 @@ class ProgressBar:
         self.after = float(after)
         self.file = sys.stderr if file is None else file
         self.enabled = _is_terminal(self.file) if enabled is None else bool(enabled)
+        if self.enabled and not _tqdm_present():
+            if enabled:  # asked for: say what is missing (before the run, not when the bar would open)
+                from .exceptions import MissingExtra
+
+                raise MissingExtra("the progress bar", "tqdm", "progress")
+            self.enabled = False  # on a terminal by default: no bar
         self.name = name
         self.shown = False  # whether the bar was ever drawn
         self._bar = None

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .exceptions import ConstraintBreach, Interrupted, MissingDependency, SimulationError
+from .exceptions import ConstraintBreach, Interrupted, MissingExtra, SimulationError
 
 if TYPE_CHECKING:
     import pandas
@@ -265,7 +265,7 @@ class SimResult:
         try:
             import pandas as pd
         except ImportError:
-            raise MissingDependency("SimResult.to_dataframe needs pandas: pip install 'blf-pin[pandas]'") from None
+            raise MissingExtra("SimResult.to_dataframe", "pandas", "pandas") from None
         signals = _csv_signals(self)  # with ka, kb, tau_cmd when the run has them
         if flat:
             columns = pd.Index([f"{s}[{j}]" for s in signals for j in self.joint_names])

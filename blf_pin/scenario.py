@@ -44,7 +44,7 @@ import yaml
 
 from .barrier import BARRIERS, Barrier, make_barrier
 from .controller import BLFController
-from .exceptions import BlfWarning, ModelError, ScenarioError
+from .exceptions import BlfWarning, MissingExtra, ModelError, ScenarioError
 from .friction import Friction
 from .limits import JointLimits
 from .mismatch import Mismatch, Payload, plant_model
@@ -607,9 +607,11 @@ def _plant(b: _Build) -> None:
 
         try:  # compiled once here so that a missing extra or a URDF MuJoCo refuses fails before the run
             MujocoPlant(model, b.fields["dt"], friction=friction, urdf_dynamics=urdf_dynamics)
+        except MissingExtra as error:
+            raise MissingExtra(error.feature, error.package, error.extra, file=b.ctx.file, key="plant.engine") \
+                from None
         except ModelError as error:
-            key = "plant.engine" if "not installed" in str(error) else "plant"
-            raise b.ctx.error(key, str(error)) from None
+            raise b.ctx.error("plant", str(error)) from None
     elif friction is not None:
         _check_friction_step(b, model, friction)
     b.fields["plant"] = PlantSpec(engine, model, friction, urdf_dynamics)

@@ -202,11 +202,11 @@ def test_without_numba_the_package_runs_its_numpy_path():
         "import sys; sys.modules['numba'] = None\n"
         "import hashlib, numpy as np\n"
         "from dataclasses import replace\n"
-        "from blf_pin import fast, load_scenario, run, ModelError\n"
+        "from blf_pin import fast, load_scenario, run, MissingExtra\n"
         "assert not fast.AVAILABLE and not fast.enabled()\n"
         f"r = run(replace(load_scenario({str(SCENARIOS / 'paper_case2.yaml')!r}), duration=2.0))\n"
         "print(r.completed, hashlib.sha256(np.ascontiguousarray(r.tau).tobytes() + r.q.tobytes()).hexdigest())\n"
-        "try:\n    fast.use(True)\nexcept ModelError as e:\n    print(e)\n"
+        "try:\n    fast.use(True)\nexcept MissingExtra as e:\n    print(e)\n"
     )
     done = _python(code, BLF_PIN_FAST="1")
     assert done.returncode == 0, done.stderr
@@ -218,7 +218,7 @@ def test_without_numba_the_package_runs_its_numpy_path():
 
     assert completed == "True"
     assert digest == hashlib.sha256(np.ascontiguousarray(r.tau).tobytes() + r.q.tobytes()).hexdigest()
-    assert message == fast.INSTALL_HINT
+    assert message == fast.INSTALL_HINT == "the compiled step (blf_pin.fast.use(True)) needs numba: pip install 'blf-pin[fast]'"
 
 
 def test_the_kernels_as_plain_python_give_the_compiled_run():

@@ -15,7 +15,7 @@ import yaml
 from reference import SCENARIOS, TWO_LINK
 
 from blf_pin import run
-from blf_pin.exceptions import ModelError
+from blf_pin.exceptions import MissingExtra, ModelError
 from blf_pin.friction import Friction
 from blf_pin.mismatch import Mismatch, Payload, plant_model
 from blf_pin.model import RobotModel, load_robot
@@ -198,9 +198,9 @@ def test_contacts_can_be_switched_on(panda):
 # ---------------------------------------------------------------------------- errors
 def test_missing_mujoco_is_one_line(monkeypatch, two_link):
     monkeypatch.setitem(sys.modules, "mujoco", None)  # what `import mujoco` does when it is not installed
-    with pytest.raises(ModelError) as info:
+    with pytest.raises(MissingExtra) as info:
         MujocoPlant(two_link, 1e-3)
-    assert str(info.value) == "MuJoCo is not installed: pip install 'blf-pin[mujoco]' (or pip install mujoco)"
+    assert str(info.value) == "the MuJoCo plant needs mujoco: pip install 'blf-pin[mujoco]'"
 
 
 def test_urdf_mujoco_cannot_compile_is_one_line(tmp_path):

@@ -239,8 +239,8 @@ def test_missing_mujoco_extra_is_one_line_exit_2(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
-    assert done.stderr == (f"blf-pin: error: {path}: plant.engine: MuJoCo is not installed: "
-                           "pip install 'blf-pin[mujoco]' (or pip install mujoco)\n")
+    assert done.stderr == (f"blf-pin: error: {path}: plant.engine: the MuJoCo plant needs mujoco: "
+                           "pip install 'blf-pin[mujoco]'\n")
     assert not (tmp_path / "out").exists()
 
 

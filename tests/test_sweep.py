@@ -486,11 +486,11 @@ def test_missing_extras_are_one_line_errors(tmp_path, capsys, monkeypatch):
     path = _sweep_file(tmp_path, {"controller.k1": {"grid": [1.0]}})
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: import raises ImportError
     code, _, err = _cli(["sweep", path, "--out", tmp_path / "o", "--dask", "local:2"], capsys)
-    assert code == 2 and err == "blf-pin: error: --dask needs dask and distributed: install the extra, " \
-                                "pip install 'blf-pin[dask]'\n"
+    assert code == 2 and err == "blf-pin: error: --dask needs dask and distributed: pip install 'blf-pin[dask]'\n"
     monkeypatch.setitem(sys.modules, "pandas", None)
-    with pytest.raises(blf_pin.study.MissingExtra, match=r"pip install 'blf-pin\[pandas\]'"):
+    with pytest.raises(blf_pin.study.MissingExtra) as info:
         blf_pin.sweep(path, jobs=1)
+    assert str(info.value) == "blf_pin.sweep needs pandas: pip install 'blf-pin[pandas]'"
 
 
 def test_progress_is_a_tqdm_bar_on_a_terminal_and_plain_lines_otherwise(tmp_path, capsys):

@@ -8,7 +8,7 @@ chunks execute), table.py (the columns, sweep.csv), runner.py (resume, progress,
 report.py (summary.md, figures).
 """
 
-from .backends import MissingExtra
+from ..exceptions import MissingExtra
 from .runner import Outcome, SweepInterrupted, run_sweep, sweep
 from .spec import Axis, RunSpec, Sweep, load_sweep, sweep_from_dict
 

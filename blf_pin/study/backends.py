@@ -27,15 +27,11 @@ import tempfile
 from collections.abc import Iterable, Iterator
 from typing import Any, Protocol
 
-from ..exceptions import BlfError, ScenarioError
+from ..exceptions import BlfError, MissingExtra, ScenarioError  # MissingExtra: also importable from here
 from ..workers import WorkerDied, WorkerPool
 from .engine import Chunk, run_chunk, warm_up
 
 Rows = list[dict[str, Any]]
-
-
-class MissingExtra(BlfError, ImportError):
-    """An optional dependency is not installed: the message names the extra to install."""
 
 
 class WorkerLost(BlfError):
@@ -176,8 +172,7 @@ def _import_distributed():
     try:
         import distributed
     except ImportError:
-        raise MissingExtra("--dask needs dask and distributed: install the extra, pip install 'blf-pin[dask]'") \
-            from None
+        raise MissingExtra("--dask", "dask and distributed", "dask") from None
     return distributed
 
 
@@ -194,6 +189,12 @@ def parse_dask(text: str) -> tuple[str | None, int | None]:
         raise ScenarioError(f"expected a scheduler address (tcp://host:port) or local[:N], got {text!r}",
                             key="--dask")
     return text, None
+
+
+def check_dask(text: str) -> None:
+    """Refuse a malformed --dask or a missing dask extra (before a sweep writes anything)."""
+    parse_dask(text)
+    _import_distributed()
 
 
 def make_backend(jobs: int | None = None, dask: str | None = None) -> Backend:

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import ScenarioError
-from .backends import MissingExtra, make_backend
+from ..exceptions import MissingExtra, ScenarioError
+from .backends import check_dask, make_backend
 from .engine import CHUNK_SIZE, ENGINES, Base, Chunk, batch_key
 from .spec import Sweep, load_sweep, sweep_from_dict
 from .table import TableFile, breached, columns, failed, read_table, write_sorted
@@ -81,8 +81,7 @@ def to_dataframe(header: list[str], rows: list[dict[str, Any]]):
     try:
         import pandas as pd
     except ImportError:
-        raise MissingExtra("blf_pin.sweep returns a pandas DataFrame: install the extra, "
-                           "pip install 'blf-pin[pandas]' (the command line needs no pandas)") from None
+        raise MissingExtra("blf_pin.sweep", "pandas", "pandas") from None  # (run_sweep, the CLI: no pandas)
     return pd.DataFrame([[r.get(c) for c in header] for r in rows], columns=header)
 
 
@@ -108,6 +107,8 @@ def run_sweep(sweep: Sweep, *, out: str | Path | None = None, jobs: int | None =
     out = Path(out) if out is not None else None
     if out is None and (resume or save_runs):
         raise ScenarioError("resume and save_runs need an output folder (out=...)", key="out")
+    if dask is not None:  # a malformed --dask or a missing extra: refused before anything is written
+        check_dask(dask)
     done_rows: dict[int, dict[str, Any]] = {}
     csv_path = None
     if out is not None:
