@@ -26,8 +26,16 @@ from pathlib import Path
 
 from . import __version__  # noqa: F401 (re-exported by --version)
 from . import fast as _fast
-from .exceptions import (BlfError, ConstraintBreach, Interrupted, MissingExtra, ModelError, ScenarioError, SimulationError,
-                         printable)
+from .exceptions import (
+    BlfError,
+    ConstraintBreach,
+    Interrupted,
+    MissingExtra,
+    ModelError,
+    ScenarioError,
+    SimulationError,
+    printable,
+)
 from .interrupts import Terminated, deferred, handle_signals, last_signal
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143

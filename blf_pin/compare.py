@@ -330,7 +330,7 @@ def _run_parallel(scenario: Scenario, tasks: list[_Task], workers: int,
     results: list[SimResult | None] = [None] * len(tasks)
     with WorkerPool(workers, initializer=_worker_init, initargs=(os.getpid(),)) as pool:  # an error stops them
         for (i, _), result, error in pool.map_unordered(_run_indexed, list(enumerate(tasks))):
-            if isinstance(error, (ScenarioError, ModelError, MissingExtra)):  # e.g. the scenario file changed: bad input
+            if isinstance(error, (ScenarioError, ModelError, MissingExtra)):  # e.g. the scenario file changed
                 raise error
             if isinstance(error, KeyboardInterrupt):
                 raise KeyboardInterrupt
