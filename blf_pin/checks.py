@@ -11,14 +11,10 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import InputTypeError, ScenarioError, printable
+from .exceptions import InputTypeError, ScenarioError
+from .text import show
 
-
-def show(value: Any) -> str:
-    """A short one-line view of a value for messages."""
-    text = f"array of shape {value.shape}" if isinstance(value, np.ndarray) else repr(value)
-    text = printable(text)
-    return text if len(text) <= 60 else text[:57] + "..."
+SHOWN = 60  # [characters] of an argument's value in a message (blf_pin.text.show's limit)
 
 
 def per_joint(value: Any, key: str, *, n: int | None = None, positive: bool = True, nonnegative: bool = False,
@@ -30,7 +26,7 @@ def per_joint(value: Any, key: str, *, n: int | None = None, positive: bool = Tr
             raise TypeError
         a = np.array(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputTypeError(f"expected numbers, got {show(value)}", key=key) from None
+        raise InputTypeError(f"expected numbers, got {show(value, SHOWN)}", key=key) from None
     if a.ndim == 0 and scalar_ok and n is not None:
         a = np.full(n, float(a))
     if a.ndim != 1 or a.size == 0 or (n is not None and a.size != n):
@@ -52,12 +48,12 @@ def per_joint(value: Any, key: str, *, n: int | None = None, positive: bool = Tr
 def number(value: Any, key: str, *, positive: bool = False, nonnegative: bool = False) -> float:
     """A finite real number (not a bool), > 0 or >= 0 if asked."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise InputTypeError(f"expected a number, got {show(value)}", key=key)
+        raise InputTypeError(f"expected a number, got {show(value, SHOWN)}", key=key)
     x = float(value)
     if not math.isfinite(x):
-        raise ScenarioError(f"must be finite, got {show(value)}", key=key)
+        raise ScenarioError(f"must be finite, got {show(value, SHOWN)}", key=key)
     if positive and not x > 0:
-        raise ScenarioError(f"must be > 0, got {show(value)}", key=key)
+        raise ScenarioError(f"must be > 0, got {show(value, SHOWN)}", key=key)
     if nonnegative and not x >= 0:
-        raise ScenarioError(f"must be >= 0, got {show(value)}", key=key)
+        raise ScenarioError(f"must be >= 0, got {show(value, SHOWN)}", key=key)
     return x

@@ -18,8 +18,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .checks import per_joint, show
+from .checks import SHOWN, per_joint
 from .exceptions import InputTypeError, ScenarioError
+from .text import show
 
 
 class Samples(NamedTuple):
@@ -125,7 +126,7 @@ def _check_sinusoid(s: Sinusoid) -> None:
                 raise TypeError
             arrays.append(np.atleast_1d(np.asarray(value, dtype=float)))
         except (TypeError, ValueError):
-            raise InputTypeError(f"expected numbers, got {show(value)}", key=f"Sinusoid.{name}") from None
+            raise InputTypeError(f"expected numbers, got {show(value, SHOWN)}", key=f"Sinusoid.{name}") from None
     n = max(a.size for a in arrays)
     for name, a in zip(_FIELDS, arrays):
         if a.size not in (1, n) or a.ndim != 1:

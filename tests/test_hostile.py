@@ -40,7 +40,7 @@ from reference import ROOT, SCENARIOS, TWO_LINK
 
 import blf_pin
 from blf_pin.cli import main
-from blf_pin.exceptions import BlfError, ModelError, ScenarioError, SimulationError
+from blf_pin.exceptions import BlfError, InputTypeError, ModelError, ScenarioError, SimulationError
 
 URDF_TEXT = TWO_LINK.read_text()
 TINY = {  # the paper's arm, case 2's law, observer and disturbance; 21 steps
@@ -966,6 +966,32 @@ def test_the_python_api_raises_the_packages_errors(api, case):
         call(api)
     assert isinstance(info.value, builtin), type(info.value).__mro__
     assert "\n" not in str(info.value) and str(info.value)
+
+
+class _ReprRaises:
+    def __repr__(self):
+        raise RuntimeError("a user's __repr__ that fails")
+
+
+def _nested(depth: int) -> list:
+    value: list = []
+    for _ in range(depth):
+        value = [value]
+    return value
+
+
+@pytest.mark.parametrize("value, shown", [
+    (list(range(10**6)) + ["x"], "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16..."),
+    (_nested(5000), "[[[[[[[[[...]]]]]]]]]"),  # a full repr would recurse 5000 deep
+    ([_ReprRaises(), 1.0], "[<_ReprRaises>, 1.0]"),  # its repr is never called
+])
+def test_an_arguments_value_is_shown_in_bounded_time_and_size(value, shown):
+    # the Python API's argument checks show a value with blf_pin.text.show (as the loader does):
+    # at most 60 characters, without building a full repr (no recursion, no user __repr__)
+    with pytest.raises(InputTypeError) as info:
+        blf_pin.BLFController(value, [20.0, 20.0])
+    assert str(info.value) == f"BLFController.k1: expected numbers, got {shown}"
+    assert len(shown) <= 60
 
 
 def test_the_error_classes_are_also_the_builtins():
