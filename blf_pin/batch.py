@@ -172,6 +172,8 @@ def simulate_batch(scenarios: Sequence[Scenario], *, transient: float = 5.0, thr
 class _Batch:
     """The loop of simulate_batch; arrays are (Ba, n) over the Ba runs still going."""
 
+    _pending: tuple[np.ndarray, ...] | None  # the last row (its step _pending_k), summed at the next commit
+
     def __init__(self, scenarios: Sequence[Scenario], dyn: Any, transient: float, barrier: str) -> None:
         s0 = scenarios[0]
         self.robot: RobotModel = s0.robot
@@ -295,7 +297,7 @@ class _Batch:
                     A0[col["p"]] = dq
                 if dist_a is not None:
                     A0[col["a"]] = a0
-                if dist_b is not None:
+                if b0 is not None:  # (dist_b is not None)
                     np.add(dq, b0, V0[col["bp"]])
                     np.subtract(dq, b0, V0[col["bm"]])
                 self._rnea(Q0, V0, A0, R0, self.dyn0)
@@ -358,9 +360,12 @@ class _Batch:
             for i in range(len(self.ids)):  # completed: the last row is pending
                 self._finish(i, steps, [self._pending_row(i)], None)
         wall = (time.perf_counter() - wall0) / self.B
+        out = []
         for s in self.out:
+            assert s is not None  # every run of the batch has ended by now (_finish)
             s.wall_time_s = wall
-        return self.out  # type: ignore[return-value]
+            out.append(s)
+        return out
 
     # ------------------------------------------------------------- metrics
     _acc_names = ("max_abs_e1", "max_ratio", "sum_e1", "sum_e1_after", "sum_e2", "max_abs_tau", "sum_tau2",
@@ -414,6 +419,7 @@ class _Batch:
         self._pending, self._pending_k = row, k
 
     def _pending_row(self, i: int) -> tuple:
+        assert self._pending is not None  # (called only while a row pends)
         return tuple(r[i] for r in self._pending)
 
     def _check(self, k: int, row: tuple, bad: np.ndarray) -> np.ndarray:
@@ -431,7 +437,7 @@ class _Batch:
         by_breach = breach if self.enforce else np.zeros_like(breach)
         if k == self.steps:
             ended |= ~np.isfinite(tau.sum(axis=1) + dq.sum(axis=1)) & ~by_breach
-        for i in np.flatnonzero(ended | by_breach):
+        for i in np.flatnonzero(ended | by_breach).tolist():
             tail = ([self._pending_row(i)] if self._pending is not None else []) + [tuple(r[i] for r in row)]
             self._finish(i, k, tail, None if by_breach[i] else self._non_finite(k, tail))
         return ended | by_breach

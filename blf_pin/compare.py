@@ -336,7 +336,7 @@ def _run_parallel(scenario: Scenario, tasks: list[_Task], workers: int,
                 raise KeyboardInterrupt
             results[i] = result if error is None else _worker_failure(scenario, tasks[i], error)
             if on_done is not None:
-                on_done(tasks[i].label or tasks[i].barrier, results[i])  # type: ignore[arg-type]
+                on_done(tasks[i].label or tasks[i].barrier, results[i])
     return results  # type: ignore[return-value]
 
 

@@ -51,7 +51,7 @@ if TYPE_CHECKING:
     from .limits import JointLimits
     from .model import DynamicsTerms, RobotModel
     from .observer import Observer
-    from .saturation import Actuators
+    from .saturation import Actuators, AuxiliaryAntiWindup
     from .scenario import Scenario
 
 _F64 = np.dtype(float)
@@ -155,10 +155,13 @@ class Controller:
         self._u2max = math.nan  # max_j u_j^2 of the last step (last.u2max)
         o = self._out
         self._tau_cmd, self._xi = np.full(n, np.nan), np.zeros(n)
-        clips = actuators is not None and actuators.clips
-        self._effort = actuators.effort if clips else None  # type: ignore[union-attr]
-        self._neg_effort = -self._effort if clips else None  # type: ignore[operator]
-        self._aw = actuators.make_compensation() if clips else None  # type: ignore[union-attr]
+        # the clip's (-effort, effort) [N m] and anti-windup, None unless the scenario clips
+        self._clip: tuple[np.ndarray, np.ndarray] | None = None
+        self._aw: AuxiliaryAntiWindup | None = None
+        if actuators is not None and actuators.clips:
+            self._clip = (-actuators.effort, actuators.effort)
+            self._aw = actuators.make_compensation()
+        clips = self._clip is not None
         self.last = StepValues({"xd": self._xd, "e1": o.e1, "de1": o.de1, "e2": o.e2, "alpha": o.alpha,
                                 "dalpha": o.dalpha, "phi": o.phi, "kq": self._kq, "dkq": self._dkq,
                                 "f_hat": self._fhat, "tau": o.tau,
@@ -262,13 +265,14 @@ class Controller:
             f_hat = observer.estimate(terms, dq)
             self._fhat[...] = f_hat
         tau = law.torque_into(out, terms.M, terms.nle, f_hat)
-        if self._effort is not None:  # 5. actuator
-            self._actuate(tau, terms.M)
+        clip = self._clip
+        if clip is not None:  # 5. actuator
+            self._actuate(tau, terms.M, clip)
         if observer is not None:
             observer.advance(tau, self.dt)  # 6. observer, fed the applied torque
         return tau
 
-    def _actuate(self, tau: np.ndarray, M: np.ndarray) -> None:
+    def _actuate(self, tau: np.ndarray, M: np.ndarray, clip: tuple[np.ndarray, np.ndarray]) -> None:
         """tau (the law's buffer) becomes the applied torque: tau_cmd = tau + the anti-windup
         correction, tau = clip(tau_cmd, -effort, effort); xi advances with tau - tau_cmd."""
         cmd, aw = self._tau_cmd, self._aw
@@ -276,7 +280,7 @@ class Controller:
             np.add(tau, aw.correction(M, self.law.K2), cmd)
         else:
             cmd[...] = tau
-        np.minimum(np.maximum(cmd, self._neg_effort, out=tau), self._effort, out=tau)
+        np.minimum(np.maximum(cmd, clip[0], out=tau), clip[1], out=tau)
         if aw is not None:
             aw.advance(M, tau - cmd, self.dt)
             self._xi[...] = aw.xi

@@ -48,8 +48,11 @@ class Signal(Protocol):
 class Joint(Protocol):
     """What `JointLimits.from_urdf` reads of blf_pin.model.JointInfo."""
 
-    lower: float
-    upper: float
+    @property
+    def lower(self) -> float: ...  # [rad]
+
+    @property
+    def upper(self) -> float: ...  # [rad]
 
 
 class SideBounds(NamedTuple):
@@ -166,8 +169,8 @@ class JointLimits:
         xd = reference.value
         bad = ~((lo.value < xd) & (xd < up.value))
         if bad.any():
-            k, j = np.unravel_index(int(np.argmax(bad)), bad.shape)
-            return LimitViolation("reference", int(j), float(t[k]), float(xd[k, j]),
+            k, j = (int(i) for i in np.unravel_index(int(np.argmax(bad)), bad.shape))
+            return LimitViolation("reference", j, float(t[k]), float(xd[k, j]),
                                   float(lo.value[k, j]), float(up.value[k, j]))
         return None
 

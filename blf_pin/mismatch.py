@@ -91,7 +91,7 @@ def edit_urdf(xml: str, mismatch: Mismatch, source: str = "<urdf>") -> str:
     its link by `<joint name="payload_<i>_<link>_joint" type="fixed">` at the link's origin.
     """
     root = ET.fromstring(xml)
-    links = {link.get("name"): link for link in root.iter("link")}
+    links = {name: link for link in root.iter("link") if (name := link.get("name")) is not None}
 
     def find(name: str, what: str) -> ET.Element:
         if name not in links:
@@ -104,7 +104,7 @@ def edit_urdf(xml: str, mismatch: Mismatch, source: str = "<urdf>") -> str:
     for name, s in mismatch.mass_scale.items():
         inertial = find(name, "scale.mass").find("inertial")
         mass = None if inertial is None else inertial.find("mass")
-        if mass is None:
+        if inertial is None or mass is None:
             raise ModelError(f"{source}: scale.mass names link {name!r}, which has no <inertial> mass to scale")
         mass.set("value", repr(float(mass.get("value", "0")) * s))
         inertia = inertial.find("inertia")

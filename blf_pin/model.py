@@ -129,7 +129,7 @@ class RobotModel:
         path: str | Path,
         *,
         package_dirs: Sequence[str | Path] = (),
-        gravity: Sequence[float] | None = None,
+        gravity: Sequence[float] | np.ndarray | None = None,  # [m/s^2]
         lock: Sequence[str] | Mapping[str, float] | None = None,
         edit: Callable[[str], str] | None = None,
     ) -> RobotModel:

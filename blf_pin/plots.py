@@ -251,7 +251,7 @@ def plot_tracking(r: SimResult, path: str | Path | None = None) -> Figure:
         ax.plot(r.t, r.q[:, j], "C0", lw=1.3, label="q", zorder=3)  # drawn first: first in the legend
         ax.plot(r.t, r.qd[:, j], "k--", lw=1.0, label="x_d", zorder=3)
         span = _span(r.q[:, j], r.qd[:, j])
-        if r.lower is not None:  # asymmetric limits (issue 9): lower < q < upper
+        if r.lower is not None and r.upper is not None:  # asymmetric limits (issue 9): lower < q < upper
             _limit_lines(ax, r.t, r.lower[:, j], r.upper[:, j])
         elif (kq < UNCONSTRAINED).all() and np.nanmin(kq) > OFF_SCALE * span:
             _note(ax, f"x_d ± k_q and c ± k_c off the scale (k_q ≥ {np.nanmin(kq):.3g} rad)")
@@ -275,7 +275,7 @@ def plot_error(r: SimResult, path: str | Path | None = None) -> Figure:
         kq = r.kq[:, j]
         ax.axhline(0.0, color="k", lw=0.5)
         ax.plot(r.t, r.e1[:, j], "C0", lw=1.3, label="e1", zorder=3)
-        if r.ka is not None:  # asymmetric: e1 in (-k_a, k_b)
+        if r.ka is not None and r.kb is not None:  # asymmetric: e1 in (-k_a, k_b)
             _limit_lines(ax, r.t, -r.ka[:, j], r.kb[:, j], ("-k_a = lower - x_d", "k_b = upper - x_d"))
         elif (kq < UNCONSTRAINED).all() and np.nanmin(kq) > OFF_SCALE * 2 * _peak(r.e1[:, j]):
             _note(ax, f"± k_q off the scale (k_q ≥ {np.nanmin(kq):.3g} rad)")

@@ -200,7 +200,7 @@ class SimResult:
                 item["max_abs_tau_cmd"] = _max(np.abs(cmd))
                 # steps whose command the clip changed (the applied torque at the limit)
                 item["saturated_fraction"] = float(np.mean(cmd != tau)) if self.steps else 0.0
-            if self.ka is not None:
+            if self.lower is not None and self.upper is not None:  # asymmetric limits (with ka, kb)
                 item["min_margin_to_limit"] = _min(np.minimum(self.q[:, j] - self.lower[:, j],
                                                               self.upper[:, j] - self.q[:, j]))
             joints.append(item)
@@ -222,7 +222,7 @@ class SimResult:
             "breach": None if breach is None else {
                 "t": breach.t, "step": breach.step, "joint": breach.joint,
                 "abs_e1": abs(breach.e1), "k_q": breach.k_q, "by": abs(breach.e1) - breach.k_q,
-                **({} if getattr(breach, "limit", None) is None else {"limit": breach.limit[0]})},
+                **({} if (limit := getattr(breach, "limit", None)) is None else {"limit": limit[0]})},
             "failure": None if self.failure is None else str(self.failure),
             "csv_joints": {str(j + 1): name for j, name in enumerate(self.joint_names)},  # q_1 -> joint name
             "joints": joints,

@@ -133,7 +133,9 @@ class Actuators:
         return "auxiliary" if self.compensation == "auxiliary" else self.saturation
 
     def make_compensation(self) -> AuxiliaryAntiWindup | None:
-        return AuxiliaryAntiWindup(self.K_xi) if self.compensation == "auxiliary" else None
+        if self.compensation != "auxiliary" or self.K_xi is None:  # (auxiliary has a K_xi: __init__)
+            return None
+        return AuxiliaryAntiWindup(self.K_xi)
 
     def __repr__(self) -> str:
         return (f"Actuators(effort={self.effort.tolist()}, saturation={self.saturation!r}, "

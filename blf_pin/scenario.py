@@ -240,6 +240,7 @@ class _Build:
         self.ref: Sinusoid
         self.x_d: np.ndarray  # x_d on the time grid, (steps + 1, n)
         self.kq: np.ndarray
+        self.limits: JointLimits | None  # the asymmetric form (constraint.lower/upper/from_urdf), else None
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -408,7 +409,8 @@ def _joint_limits(b: _Build, c: dict[str, Any], asymmetric: list[str]) -> None:
             raise b.ctx.error("constraint.margin", str(error)) from None
     else:
         limits = JointLimits(get("lower", default=-math.inf), get("upper", default=math.inf))
-    lo, up = limits.lower.offset, limits.upper.offset  # type: ignore[attr-defined]
+    lower, upper = _sides(limits)
+    lo, up = lower.offset, upper.offset
     both = np.isfinite(lo) & np.isfinite(up)
     with np.errstate(invalid="ignore"):
         b.center = np.where(both, 0.5 * (lo + up), np.where(np.isfinite(lo), lo, np.where(np.isfinite(up), up, 0.0)))
@@ -429,7 +431,8 @@ def _bound(b: _Build) -> None:
     if b.limits is not None:
         _check_reference_urdf(b)
         b.fields.update(bound=Bound(b.k_c, np.zeros(b.robot.n), center), limits=b.limits)
-        b.resolved["constraint"] = {"lower": _sinusoid_dict(b.limits.lower), "upper": _sinusoid_dict(b.limits.upper)}
+        lower, upper = _sides(b.limits)
+        b.resolved["constraint"] = {"lower": _sinusoid_dict(lower), "upper": _sinusoid_dict(upper)}
         return
     # default X1: the tightest bound that holds for all t, |offset - center| + |amplitude|
     X1 = CONSTRAINT.get(b.ctx, "constraint", b.section("constraint"), "X1",
@@ -750,6 +753,13 @@ def _round_down(x: float) -> float:
     """x rounded down to two significant digits (a gain a person would type)."""
     step = 10.0 ** (math.floor(math.log10(x)) - 1)
     return math.floor(x / step) * step
+
+
+def _sides(limits: JointLimits) -> tuple[Sinusoid, Sinusoid]:
+    """lower, upper of the loader's limits: Sinusoids (the file's, or constant from the URDF)."""
+    lower, upper = limits.lower, limits.upper
+    assert isinstance(lower, Sinusoid) and isinstance(upper, Sinusoid)
+    return lower, upper
 
 
 def _sinusoid_dict(s: Sinusoid) -> dict[str, list[float]]:

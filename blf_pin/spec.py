@@ -385,8 +385,7 @@ class Either(Type):
 
     def pick(self, ctx: Ctx, key: str, value: Any) -> Type:
         if isinstance(value, Mapping):
-            spaces = [(t, t.keys(ctx)) for t in self.alternatives]
-            spaces = [(t, k) for t, k in spaces if k is not None]
+            spaces = [(t, k) for t in self.alternatives if (k := t.keys(ctx)) is not None]
             for t, k in spaces:
                 if all(x in k for x in value):
                     return t
@@ -394,7 +393,7 @@ class Either(Type):
                 if all(any(x in k for _, k in spaces) for x in value):
                     raise ctx.error(key, f"mixes keys of different forms; expected {self.what}, got {show(value)}")
                 # the closest alternative explains what is wrong (unknown joint, unknown key...)
-                return max(spaces, key=lambda tk: sum(2 if x in tk[1] else bool(_suggest(x, tk[1], 0.6))
+                return max(spaces, key=lambda tk: sum(2 if x in tk[1] else int(bool(_suggest(x, tk[1], 0.6)))
                                                      for x in value))[0]
         for t in self.alternatives:
             if t.accepts(value):
@@ -434,7 +433,7 @@ class Key:
         """`only_with` as a tuple of (key, value) pairs (empty when unrestricted)."""
         if not self.only_with:
             return ()
-        return (self.only_with,) if isinstance(self.only_with[0], str) else self.only_with  # type: ignore[return-value]
+        return (self.only_with,) if isinstance(self.only_with[0], str) else self.only_with
 
 
 class Section(Type):

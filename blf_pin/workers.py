@@ -23,7 +23,7 @@ import multiprocessing
 import pickle
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import Connection, wait
-from typing import Any
+from typing import Any, cast
 
 
 class WorkerDied(RuntimeError):
@@ -100,20 +100,21 @@ class WorkerPool:
                 busy[conn] = item
             if not busy:
                 return
-            for conn in wait(list(busy)):
-                item = busy.pop(conn)  # type: ignore[call-overload]
+            for ready in wait(list(busy)):
+                conn = cast(Connection, ready)  # wait returns the objects it was given (typed: any waitable)
+                item = busy.pop(conn)
                 try:
-                    ok, value = conn.recv()  # type: ignore[union-attr]
+                    ok, value = conn.recv()
                 except (EOFError, OSError):
-                    self._conns.remove(conn)  # type: ignore[arg-type]
-                    conn.close()  # type: ignore[union-attr]
+                    self._conns.remove(conn)
+                    conn.close()
                     yield item, None, WorkerDied("a worker process ended before it sent its result")
                     if not self._conns:  # every worker died: the rest cannot run
                         for rest in list(busy.values()) + list(todo):
                             yield rest, None, WorkerDied("no worker process is left")
                         return
                     continue
-                idle.append(conn)  # type: ignore[arg-type]
+                idle.append(conn)
                 yield (item, value, None) if ok else (item, None, value)
 
     def close(self) -> None:

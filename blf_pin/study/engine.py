@@ -121,17 +121,17 @@ def simulate_single(runs: list[tuple[int, Scenario]], base: Base) -> Iterator[tu
         if isinstance(result.failure, Interrupted):  # Ctrl-C in this process: the chunk is not done
             raise KeyboardInterrupt
         if base.runs_dir is not None:
-            _save_run(scenario, result, base, run_id)
+            _save_run(scenario, result, base, Path(base.runs_dir), run_id)
         yield run_id, metric_row(result, scenario, transient=base.transient)
 
 
-def _save_run(scenario: Scenario, result, base: Base, run_id: int) -> None:
+def _save_run(scenario: Scenario, result, base: Base, runs_dir: Path, run_id: int) -> None:
     from ..output import write_run
     from ..scenario import dump_resolved
 
     metrics = result.metrics(transient=base.transient)
     metrics["sweep_run"] = run_id
-    write_run(result, metrics, dump_resolved(scenario), Path(base.runs_dir) / f"{run_id:0{base.width}d}",
+    write_run(result, metrics, dump_resolved(scenario), runs_dir / f"{run_id:0{base.width}d}",
               plots=base.plots, observer=scenario.kf is not None)
 
 

@@ -240,7 +240,9 @@ def _histograms(outcome: Outcome, path: Path) -> Path:
     groups = by_point(outcome)
     fig, ax = plt.subplots(figsize=(7.5, 4.2))
     every = _values([r for r in outcome.rows if r["feasible"]], s.metric)
-    bins = np.histogram_bin_edges(every, bins=min(40, max(5, int(math.sqrt(len(every)))))) if every else 10
+    # the same bin edges for every group (a list: matplotlib's stubs take a sequence, not an array)
+    bins: int | list[float] = np.histogram_bin_edges(
+        every, bins=min(40, max(5, int(math.sqrt(len(every)))))).tolist() if every else 10
     for k, (point, group) in enumerate(groups.items()):
         f = [r for r in group if r["feasible"]]
         vals = _values(f, s.metric)

@@ -55,7 +55,7 @@ def _install() -> None:
 
         load_robot._blf_reuse = True  # type: ignore[attr-defined]
         load_robot.__wrapped__ = real  # type: ignore[attr-defined]
-        scenario.load_robot = load_robot  # type: ignore[attr-defined]
+        scenario.load_robot = load_robot
 
 
 def _freeze(x: Any) -> Any:

@@ -343,8 +343,8 @@ def _axis(error, key: Any, spec: Any) -> Axis:
     if kind == "grid":
         return _grid(error, f"{where}.grid", key, body)
     if not isinstance(body, Mapping) or set(body) != set(_KINDS[kind]):
-        a, b = _KINDS[kind]
-        raise error(f"{where}.{kind}", f"expected {{{a}: ..., {b}: ...}} (numbers or per-joint lists), "
+        a_name, b_name = _KINDS[kind]
+        raise error(f"{where}.{kind}", f"expected {{{a_name}: ..., {b_name}: ...}} (numbers or per-joint lists), "
                                        f"got {_show(body)}")
     a_name, b_name = _KINDS[kind]
     a, wa = _numbers(error, f"{where}.{kind}.{a_name}", body[a_name])
@@ -368,7 +368,7 @@ def _axis(error, key: Any, spec: Any) -> Axis:
 def _grid(error, where: str, key: str, body: Any) -> Axis:
     if not isinstance(body, list) or not body:
         raise error(where, f"expected a non-empty list of values, got {_show(body)}")
-    widths = set()
+    widths: set[int | None] = set()  # a list's length, None for a single value
     for i, v in enumerate(body):
         if isinstance(v, list):
             if not v or not all(_is_number(x) for x in v):
