@@ -994,6 +994,34 @@ def test_an_arguments_value_is_shown_in_bounded_time_and_size(value, shown):
     assert len(shown) <= 60
 
 
+@pytest.mark.parametrize("change, message", [
+    ({"samples": -10**5000}, "<sweep>: samples: expected a positive whole number of draws, got <an integer of "
+                             "5001 digits>"),
+    ({"samples": 10**5000}, "<sweep>: samples: <an integer of 5001 digits> draws of nothing: no axis of vary is "
+                            "uniform or normal"),
+    ({"vary": {"controller.K2": {"grid": [_nested(3000)]}}},
+     "<sweep>: vary.controller.K2.grid[0]: expected a number, text, true/false, null or a list of numbers (per "
+     "joint), got [[[[[[[[[...]]]]]]]]]"),
+])
+def test_a_sweep_mapping_of_the_python_api_is_shown_bounded(change, message):
+    # a sweep given as a mapping never went through the YAML loader's bounds: an integer past
+    # Python's int-string limit and a 3000-deep list are shown, not a ValueError / RecursionError
+    from blf_pin.study import sweep_from_dict
+
+    data = {"version": 1, "name": "t", "scenario": str(SCENARIOS / "paper_case2.yaml"),
+            "vary": {"controller.K2": {"grid": [10.0, 20.0]}}, "samples": None, **change}
+    with pytest.raises(ScenarioError) as info:
+        sweep_from_dict(data)
+    assert str(info.value) == message
+
+
+def test_load_sweep_of_a_mapping_is_a_type_error():
+    with pytest.raises(InputTypeError) as info:
+        blf_pin.load_sweep({"version": 1})
+    assert str(info.value) == ("load_sweep: expected the path of a sweep file, got {'version': 1} (blf_pin.sweep "
+                               "takes a mapping too)")
+
+
 def test_the_error_classes_are_also_the_builtins():
     from blf_pin.exceptions import ConstraintBreach, InputTypeError, Interrupted
 

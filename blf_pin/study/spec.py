@@ -41,8 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import BlfWarning, ScenarioError
+from ..exceptions import BlfWarning, InputTypeError, ScenarioError
 from ..overrides import apply_overrides
+from ..text import show
 from .robots import reuse_robots
 
 SWEEP_VERSION = 1
@@ -197,6 +198,9 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file (the base scenario's path is relative to it)."""
     from ..scenario import read_yaml
 
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputTypeError(f"expected the path of a sweep file, got {show(path)} (blf_pin.sweep takes a "
+                             "mapping too)", key="load_sweep")
     path = Path(path)
     return sweep_from_dict(read_yaml(path), base_dir=path.parent, file=str(path))
 
@@ -209,7 +213,7 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
         return ScenarioError(message, file=file, key=key)
 
     if not isinstance(data, Mapping):
-        raise ScenarioError(f"expected a mapping of keys at the top level, got {_show(data)}", file=file)
+        raise ScenarioError(f"expected a mapping of keys at the top level, got {show(data)}", file=file)
     for k in data:
         if k not in _TOP:
             close = difflib.get_close_matches(str(k), _TOP, n=1, cutoff=0.5)
@@ -217,16 +221,16 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
             raise error(str(k), f"unknown key; {hint}")
     version = data.get("version", SWEEP_VERSION)
     if version != SWEEP_VERSION or isinstance(version, bool):
-        raise error("version", f"this blf-pin reads sweep format {SWEEP_VERSION}, got {_show(version)}")
+        raise error("version", f"this blf-pin reads sweep format {SWEEP_VERSION}, got {show(version)}")
     for key in ("scenario", "vary"):
         if key not in data:
             raise error(key, "missing (required)")
     name = data.get("name", Path(file).stem)
     if not isinstance(name, str) or not name or any(c in name for c in "/\\") or name.startswith("."):
-        raise error("name", f"expected a plain name (letters, digits, '_' or '-'), got {_show(name)}")
+        raise error("name", f"expected a plain name (letters, digits, '_' or '-'), got {show(name)}")
     description = data.get("description", "")
     if not isinstance(description, str):
-        raise error("description", f"expected text, got {_show(description)}")
+        raise error("description", f"expected text, got {show(description)}")
 
     # ---- the base scenario
     scenario = data["scenario"]
@@ -240,13 +244,13 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
     elif isinstance(scenario, Mapping):
         base, base_file, scen_dir = dict(scenario), f"{file}: scenario", str(base_dir)
     else:
-        raise error("scenario", f"expected the path of the base scenario file, got {_show(scenario)}")
+        raise error("scenario", f"expected the path of the base scenario file, got {show(scenario)}")
 
     # ---- what varies
     vary = data["vary"]
     if not isinstance(vary, Mapping) or not vary:
         raise error("vary", f"expected a mapping of dotted scenario keys to {{grid: [...]}}, {{uniform: {{low, "
-                            f"high}}}} or {{normal: {{mean, std}}}}, got {_show(vary)}")
+                            f"high}}}} or {{normal: {{mean, std}}}}, got {show(vary)}")
     axes = tuple(_axis(error, key, spec) for key, spec in vary.items())
     keys = [a.key for a in axes]
     for a in keys:
@@ -256,21 +260,21 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
     randoms = [a for a in axes if a.random]
     samples = data.get("samples")
     if samples is not None and (not isinstance(samples, int) or isinstance(samples, bool) or samples < 1):
-        raise error("samples", f"expected a positive whole number of draws, got {_show(samples)}")
+        raise error("samples", f"expected a positive whole number of draws, got {show(samples)}")
     if randoms and samples is None:
         raise error("samples", f"missing (required with the random axis vary.{randoms[0].key})")
     if samples is not None and not randoms:
-        raise error("samples", f"{samples} draws of nothing: no axis of vary is uniform or normal")
+        raise error("samples", f"{show(samples)} draws of nothing: no axis of vary is uniform or normal")
     seed = data.get("seed")
     if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
-        raise error("seed", f"expected a whole number >= 0, got {_show(seed)}")
+        raise error("seed", f"expected a whole number >= 0, got {show(seed)}")
     if randoms and seed is None:
         raise error("seed", "missing (required with random axes, so that the draws can be reproduced)")
     if seed is not None and not randoms:
         raise error("seed", "no axis of vary is uniform or normal: there is nothing to seed")
     transient = data.get("transient", DEFAULT_TRANSIENT)
     if not _is_number(transient) or not math.isfinite(transient) or transient < 0:
-        raise error("transient", f"expected a time >= 0 [s], got {_show(transient)}")
+        raise error("transient", f"expected a time >= 0 [s], got {show(transient)}")
     size = math.prod(len(a.values) for a in axes if not a.random) * (samples or 1)
     if size > MAX_RUNS:
         raise error("vary", f"{size} runs: more than {MAX_RUNS}; split the sweep")
@@ -294,7 +298,7 @@ def sweep_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", file
     if metric not in known:
         close = difflib.get_close_matches(str(metric), known, n=1, cutoff=0.5)
         hint = f"did you mean '{close[0]}'? " if close else ""
-        raise error("metric", f"unknown metric {_show(metric)}; {hint}known: {', '.join(known[:14])}, ... "
+        raise error("metric", f"unknown metric {show(metric)}; {hint}known: {', '.join(known[:14])}, ... "
                               "(per joint: name_1, name_2, ...)")
     digest = _digest({"sweep": data, "scenario": base})
     for message in base_scenario.warnings:
@@ -309,7 +313,7 @@ def _probe(error, axis: Axis, value: Any, base: dict, scen_dir: str, base_file: 
     from ..scenario import scenario_from_dict
 
     where = f"vary.{axis.key}"
-    shown = f"grid value {_show(value)}" if not axis.random else f"value {_show(value)} (the distribution's centre)"
+    shown = f"grid value {show(value)}" if not axis.random else f"value {show(value)} (the distribution's centre)"
     try:
         data = apply_overrides(base, {axis.key: value}, file=file)
     except ScenarioError as e:  # a malformed key: say it once
@@ -331,21 +335,21 @@ def _inner(e: ScenarioError) -> str:
 
 def _axis(error, key: Any, spec: Any) -> Axis:
     if not isinstance(key, str) or not key:
-        raise error("vary", f"expected dotted scenario keys like 'controller.K2', got {_show(key)}")
+        raise error("vary", f"expected dotted scenario keys like 'controller.K2', got {show(key)}")
     where = f"vary.{key}"
     top = key.split(".")[0]
     if top in _FIXED and key not in _FIXED_OK:
         raise error(where, "a sweep keeps its base scenario's robot, joints and name; vary other keys")
     if not isinstance(spec, Mapping) or len(spec) != 1 or next(iter(spec)) not in _KINDS:
         raise error(where, f"expected one of {{grid: [...]}}, {{uniform: {{low, high}}}}, {{normal: {{mean, std}}}}; "
-                           f"got {_show(spec)}")
+                           f"got {show(spec)}")
     kind, body = next(iter(spec.items()))
     if kind == "grid":
         return _grid(error, f"{where}.grid", key, body)
     if not isinstance(body, Mapping) or set(body) != set(_KINDS[kind]):
         a_name, b_name = _KINDS[kind]
         raise error(f"{where}.{kind}", f"expected {{{a_name}: ..., {b_name}: ...}} (numbers or per-joint lists), "
-                                       f"got {_show(body)}")
+                                       f"got {show(body)}")
     a_name, b_name = _KINDS[kind]
     a, wa = _numbers(error, f"{where}.{kind}.{a_name}", body[a_name])
     b, wb = _numbers(error, f"{where}.{kind}.{b_name}", body[b_name])
@@ -361,33 +365,33 @@ def _axis(error, key: Any, spec: Any) -> Axis:
         raise error(f"{where}.uniform", f"low must not exceed high, got low = {av[i]:g} > high = {bv[i]:g}"
                                         + (f" (entry {i})" if width is not None else ""))
     if kind == "normal" and np.any(bv < 0):
-        raise error(f"{where}.normal.std", f"must be >= 0, got {_show(body['std'])}")
+        raise error(f"{where}.normal.std", f"must be >= 0, got {show(body['std'])}")
     return Axis(key, kind, a=a, b=b, width=width)
 
 
 def _grid(error, where: str, key: str, body: Any) -> Axis:
     if not isinstance(body, list) or not body:
-        raise error(where, f"expected a non-empty list of values, got {_show(body)}")
+        raise error(where, f"expected a non-empty list of values, got {show(body)}")
     widths: set[int | None] = set()  # a list's length, None for a single value
     for i, v in enumerate(body):
         if isinstance(v, list):
             if not v or not all(_is_number(x) for x in v):
                 raise error(f"{where}[{i}]", f"expected a number, text, true/false, null or a list of numbers "
-                                             f"(per joint), got {_show(v)}")
+                                             f"(per joint), got {show(v)}")
             widths.add(len(v))
         elif isinstance(v, Mapping):
-            raise error(f"{where}[{i}]", f"a mapping cannot be a grid value ({_show(v)}); vary one dotted key per "
+            raise error(f"{where}[{i}]", f"a mapping cannot be a grid value ({show(v)}); vary one dotted key per "
                                          "entry (e.g. controller.k1.joint2) or give a per-joint list")
         elif not (v is None or isinstance(v, (str, bool)) or _is_number(v)):
-            raise error(f"{where}[{i}]", f"expected a number, text, true/false, null or a list, got {_show(v)}")
+            raise error(f"{where}[{i}]", f"expected a number, text, true/false, null or a list, got {show(v)}")
         elif _is_number(v) and not math.isfinite(v):
-            raise error(f"{where}[{i}]", f"must be finite, got {_show(v)}")
+            raise error(f"{where}[{i}]", f"must be finite, got {show(v)}")
         else:
             widths.add(None)
         if any(v == w and type(v) is type(w) for w in body[:i]):
-            raise error(f"{where}[{i}]", f"{_show(v)} is given twice")
+            raise error(f"{where}[{i}]", f"{show(v)} is given twice")
     if len(widths) > 1:
-        raise error(where, f"mixes lists and single values, or lists of different lengths: {_show(body)}")
+        raise error(where, f"mixes lists and single values, or lists of different lengths: {show(body)}")
     return Axis(key, "grid", values=tuple(body), width=widths.pop())
 
 
@@ -397,17 +401,11 @@ def _numbers(error, where: str, value: Any) -> tuple[Any, int | None]:
         return float(value), None
     if isinstance(value, list) and value and all(_is_number(x) and math.isfinite(x) for x in value):
         return [float(x) for x in value], len(value)
-    raise error(where, f"expected a finite number or a list of finite numbers (per joint), got {_show(value)}")
+    raise error(where, f"expected a finite number or a list of finite numbers (per joint), got {show(value)}")
 
 
 def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _show(value: Any) -> str:
-    text = repr(value)
-    text = text if len(text) <= 80 else text[:77] + "..."
-    return text if text.isprintable() else text.encode("unicode_escape").decode("ascii")
 
 
 def _digest(data: Any) -> str:
