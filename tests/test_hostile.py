@@ -1096,7 +1096,8 @@ def test_a_newline_in_a_path_stays_on_one_line(tmp_path, capfd, where):
     elif where == "scenario":
         args[1] = tmp_path / f"{weird}.yaml"
     elif where == "urdf":
-        args[1] = scenario(tmp_path, **{"robot.urdf": str(tmp_path / f"{weird}.urdf")})
+        # relative (to the scenario's folder): a long temporary path would be cut from the message
+        args[1] = scenario(tmp_path, **{"robot.urdf": f"{weird}.urdf"})
     else:
         args += ["--record", tmp_path / "file" / f"{weird}.html"]
     code, _, err = cli(capfd, *args)
