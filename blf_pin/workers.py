@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import multiprocessing
 import pickle
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import Connection, wait
 from typing import Any, cast
@@ -31,7 +32,15 @@ class WorkerDied(RuntimeError):
 
 
 def _serve(conn: Connection, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
-    """The worker: run each (fn, item) received and send back (True, value) or (False, error)."""
+    """The worker: run each (fn, item) received and send back (True, value) or (False, error).
+
+    It starts with SIGINT and SIGTERM blocked (WorkerPool._start): Ctrl-C is the parent's to
+    handle (a terminal sends it to the whole process group) and SIGTERM ends the worker at once
+    (the parent sends it to stop the work), without the parent's Python handlers a fork
+    inherits, which would print a traceback from every worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
     if initializer is not None:
         initializer(*initargs)
     while True:
@@ -74,7 +83,11 @@ class WorkerPool:
         for _ in range(self.workers):
             ours, theirs = ctx.Pipe(duplex=True)
             process = ctx.Process(target=_serve, args=(theirs, self._initializer, self._initargs), daemon=True)
-            process.start()
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)  # until the worker has its own handlers
+            try:
+                process.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)  # a signal that came meanwhile: now
             theirs.close()  # the worker's end lives only in the worker: its death is our end of file
             self._processes.append(process)
             self._conns.append(ours)
@@ -153,3 +166,4 @@ class WorkerPool:
 
 
 _END = object()
+_STOP = {signal.SIGINT, signal.SIGTERM}

@@ -76,7 +76,7 @@ def test_sigterm_while_workers_send_large_results_ends_the_process_within_3_s(tm
     # mid-transfer. 3 s: stop() gives a worker 1 s after SIGTERM before SIGKILL, plus start-up.
     script = tmp_path / "s.py"
     script.write_text(SCRIPT)
-    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "started"
     time.sleep(delay)
     t0 = time.monotonic()
@@ -88,3 +88,6 @@ def test_sigterm_while_workers_send_large_results_ends_the_process_within_3_s(tm
             p.kill()
     assert code == 143 and time.monotonic() - t0 < 3.0
     assert "stopped" in p.stdout.read()
+    # the workers end on SIGTERM at once, not through the parent's handler a fork inherits
+    # (which raised in each worker and printed its traceback)
+    assert "Traceback" not in p.stderr.read()
