@@ -34,6 +34,7 @@ import numpy as np
 
 from .exceptions import ModelError
 from .model import RobotModel, example_urdf
+from .urdf import breaks_triangle
 
 _INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
@@ -54,11 +55,9 @@ class Payload:
             raise ModelError(f"payload on {self.link!r}: mass must be finite and > 0 kg, got {self.mass}")
         if len(com) != 3 or not np.all(np.isfinite(com)):
             raise ModelError(f"payload on {self.link!r}: com must be [x, y, z] in m, got {list(com)}")
-        ixx, iyy, izz = inertia if len(inertia) == 3 else (np.nan,) * 3
-        if not (np.all(np.isfinite(inertia)) and min(inertia, default=-1) >= 0
-                and ixx + iyy >= izz and iyy + izz >= ixx and ixx + izz >= iyy):
-            raise ModelError(f"payload on {self.link!r}: inertia must be [ixx, iyy, izz] >= 0 kg m^2 obeying "
-                             f"the triangle inequality, got {list(inertia)}")
+        if not (len(inertia) == 3 and np.all(np.isfinite(inertia)) and min(inertia) >= 0):
+            raise ModelError(f"payload on {self.link!r}: inertia must be [ixx, iyy, izz] >= 0 kg m^2 (principal "
+                             f"moments about com), got {list(inertia)}")
         object.__setattr__(self, "mass", float(self.mass))
         object.__setattr__(self, "com", com)
         object.__setattr__(self, "inertia", inertia)
@@ -167,6 +166,12 @@ def plant_model(
     edit = partial(edit_urdf, mismatch=mismatch, source=str(path)) if mismatch.edits_urdf else None
     plant = RobotModel.from_urdf(path, package_dirs=dirs, gravity=robot.gravity, lock=lock or None, edit=edit)
     check_joints(plant, robot)
+    impossible = [p for p in mismatch.payloads if breaks_triangle(p.inertia)]
+    if impossible:  # positive semi-definite all the same: a warning, as for a URDF's (blf_pin.urdf)
+        plant.warnings = (*plant.warnings, *(
+            f"{plant.source}: payload on {p.link!r}: the principal inertia moments {list(p.inertia)} kg m^2 break the "
+            "triangle inequality (the largest exceeds the sum of the other two): no rigid body has them; the "
+            "dynamics are those of the tensor as written" for p in impossible))
     if mismatch.armature is not None:
         a = mismatch.armature
         if isinstance(a, Mapping):

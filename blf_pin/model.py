@@ -142,7 +142,9 @@ class RobotModel:
         from .urdf import read_urdf
 
         dirs = [str(p) for p in package_dirs]
-        source = read_urdf(path, dirs)
+        held = () if isinstance(lock, (str, bytes)) or not isinstance(lock, (Sequence, Mapping)) else \
+            [name for name in lock if isinstance(name, str)]  # _check_lock refuses the rest below
+        source = read_urdf(path, dirs, held)
         path = source.path
         shown = printable(str(path))
         _check_lock(lock, shown)

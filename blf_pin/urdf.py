@@ -13,10 +13,19 @@ its package folder (`package://pkg/../../x.obj`) is not looked for: its visual o
 element is dropped, with a warning, so neither Pinocchio nor a replay ever reads that file.
 
 The physics is checked before Pinocchio sees the file (`check_physics`): every mass finite
-and > 0 (0 only for a massless link with no inertia), every inertia tensor finite, positive
-semi-definite and within the triangle inequality, every moving joint with a non-zero finite
-axis, and revolute and prismatic joints with finite limits, lower <= upper. Mimic joints
-are listed (`UrdfSource.mimic`): blf-pin refuses them unless they are locked.
+and > 0 (0 only for a massless link with no inertia), every inertia tensor finite and
+positive semi-definite, every moving joint with a non-zero finite axis, and revolute and
+prismatic joints with finite limits, lower <= upper. Mimic joints are listed
+(`UrdfSource.mimic`): blf-pin refuses them unless they are locked. Two inertia defects are
+warnings, not errors, because they leave M0 positive definite (shipped example-robot-data
+files have them):
+
+- principal moments I1 <= I2 <= I3 breaking the triangle inequality I3 <= I1 + I2: no rigid
+  body has them, but the tensor is positive semi-definite and the dynamics are those of the
+  tensor as written;
+- a tensor that is not positive semi-definite on a link welded to the world (only fixed, or
+  locked, joints between it and the root link, which is the fixed base): its inertia never
+  enters M0(q), C0 or G0, so the dynamics ignore it. On a link that moves it is refused.
 """
 
 from __future__ import annotations
@@ -24,7 +33,7 @@ from __future__ import annotations
 import math
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -76,8 +85,9 @@ def inside(path: Path, folder: Path) -> bool:
     return os.path.normpath(os.path.abspath(path)).startswith(root.rstrip(os.sep) + os.sep)
 
 
-def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
-    """Parse and check a URDF file; raise ModelError with one line naming what is wrong."""
+def read_urdf(path: str | Path, package_dirs: Sequence[str] = (), locked: Collection[str] = ()) -> UrdfSource:
+    """Parse and check a URDF file; raise ModelError with one line naming what is wrong.
+    `locked`: the joints the model will lock (for check_physics)."""
     import yourdfpy
 
     if not isinstance(path, (str, os.PathLike)):
@@ -98,7 +108,7 @@ def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
         raise ModelError(f"{shown}: malformed XML: {error}") from None
     if root.tag != "robot":
         raise ModelError(f"{shown}: the root element is <{printable(str(root.tag))}>, a URDF needs <robot>")
-    mimic = check_physics(root, shown)  # before yourdfpy, whose messages do not name the joint
+    physics = check_physics(root, shown, locked)  # before yourdfpy, whose messages do not name the joint
     try:
         urdf = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
                                   filename_handler=yourdfpy.filename_handler_null)
@@ -153,7 +163,7 @@ def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
                         missing.append(f"{link.get('name')}/{kind}: {name}")
                     else:
                         mesh.set("filename", str(found))
-    warnings: list[str] = []
+    warnings = list(physics.warnings)
     if escaping:
         warnings.append(f"{shown}: {len(escaping)} mesh path(s) leave their package folder and are ignored "
                         f"(first: {escaping[0]})")
@@ -162,7 +172,7 @@ def read_urdf(path: str | Path, package_dirs: Sequence[str] = ()) -> UrdfSource:
         warnings.append(f"{shown}: {len(missing)} mesh file(s) not found (first: {missing[0]}; package_dirs: {dirs}); "
                         "the dynamics do not need them, the viewer cannot show the robot")
     return UrdfSource(path=path, xml=ET.tostring(root, encoding="unicode"), joint_types=joint_types,
-                      warnings=tuple(printable(w) for w in warnings), mimic=mimic)
+                      warnings=tuple(printable(w) for w in warnings), mimic=physics.mimic)
 
 
 def _stays_in_package(uri: str) -> bool:
@@ -175,6 +185,22 @@ def _stays_in_package(uri: str) -> bool:
 _TENSOR_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 # Relative slack on the inertia checks: the rounding of tensors printed to 6-9 digits.
 _INERTIA_RTOL = 1e-6
+# Absolute slack [kg m^2]: a moment within 1e-12 kg m^2 of 0 is 0. Rounding noise in shipped
+# files is far below it (icub's head: ixz = 2.4e-35 with all else 0, moments -/+2.4e-35, where
+# a relative slack on that scale is no slack), and it is far below any real part: the
+# smallest positive principal moment in example-robot-data is ~1e-9 kg m^2 (a 1 g sphere of
+# 1 mm radius has 4e-10), and RobotModel refuses an M0 whose smallest eigenvalue is under
+# 1e-12 of its largest, so a slack of 1e-12 kg m^2 cannot make an arm's M0 indefinite unless
+# its M0 was refused anyway.
+_INERTIA_ATOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Physics:
+    """What check_physics found that is not an error."""
+
+    mimic: dict[str, str]  # moving joint -> the joint it mimics
+    warnings: tuple[str, ...]  # one line each, naming the file
 
 
 def _floats(file: str, where: str, text: str | None, count: int, default: str) -> list[float]:
@@ -190,9 +216,65 @@ def _floats(file: str, where: str, text: str | None, count: int, default: str) -
     return values
 
 
-def check_physics(root: ET.Element, file: str) -> dict[str, str]:
+def inertia_slack(moments: Sequence[float]) -> float:
+    """The slack [kg m^2] of the inertia checks for these principal moments: the larger of
+    the relative rounding (_INERTIA_RTOL of the largest |moment|) and the absolute floor."""
+    return max(_INERTIA_RTOL * max((abs(m) for m in moments), default=0.0), _INERTIA_ATOL)
+
+
+def breaks_triangle(moments: Sequence[float]) -> bool:
+    """Principal moments (any order) whose largest exceeds the sum of the other two (beyond the slack)."""
+    low, mid, high = sorted(moments)
+    return high > low + mid + inertia_slack(moments)
+
+
+def welded_links(root: ET.Element, locked: Collection[str] = ()) -> set[str]:
+    """Links joined to the root link (the fixed base) by fixed (or `locked`) joints only: their
+    inertia never enters M0. A file whose links do not form one tree has none (the tree check
+    comes later; until then every link counts as moving)."""
+    parent: dict[str, tuple[str, bool]] = {}  # child -> (parent, fixed)
+    links = {link.get("name", "") for link in root.findall("link")}
+    for joint in root.findall("joint"):  # the top level's (a <transmission> names joints too)
+        p, c = joint.find("parent"), joint.find("child")
+        if p is None or c is None:
+            return set()
+        child = c.get("link", "")
+        if child in parent:
+            return set()
+        parent[child] = (p.get("link", ""), joint.get("type") == "fixed" or joint.get("name", "") in locked)
+    roots = links - set(parent)
+    if len(roots) != 1:
+        return set()
+    welded = set(roots)
+    for link in links:
+        chain, node = [], link
+        while node not in welded and node in parent and len(chain) <= len(links):
+            up, fixed = parent[node]
+            if not fixed:
+                break
+            chain.append(node)
+            node = up
+        if node in welded:
+            welded.update(chain)
+    return welded
+
+
+def _links_named(found: list[str]) -> str:
+    """"link 'a' (moments)", with how many more and the next three."""
+    more = len(found) - 1
+    if not more:
+        return f"link {found[0]}"
+    return f"link {found[0]} (and {more} more: {', '.join(found[1:4])}{', ...' if more > 3 else ''})"
+
+
+def check_physics(root: ET.Element, file: str, locked: Collection[str] = ()) -> Physics:
     """Check masses, inertias, joint axes and limits (see the module's docstring); raise
-    ModelError naming the file, the link or joint and the value. Returns the mimic joints."""
+    ModelError naming the file, the link or joint and the value. Returns the mimic joints
+    and the warnings (impossible but harmless inertias). `locked`: joints that will be
+    locked (held fixed), so that the links behind them count as welded when they are."""
+    welded: set[str] | None = None  # computed on the first tensor that needs it
+    triangle: list[str] = []
+    ignored: list[str] = []
     for link in root.iter("link"):
         inertial = link.find("inertial")
         if inertial is None:
@@ -208,18 +290,30 @@ def check_physics(root: ET.Element, file: str) -> dict[str, str]:
         moments = np.linalg.eigvalsh(inertia)
         scale = float(np.abs(moments).max())
         shown = ", ".join(f"{m:.6g}" for m in moments)
-        if mass < 0 or (mass == 0 and scale > 0):
+        if mass < 0 or (mass == 0 and scale > _INERTIA_ATOL):
             detail = "a mass must be > 0" if mass < 0 else "a body of no mass has no inertia"
             raise ModelError(f"{file}: link '{name}' has mass {mass:g} kg with principal inertia moments "
                              f"({shown}) kg m^2: {detail}")
-        if moments[0] < -_INERTIA_RTOL * scale:
-            raise ModelError(f"{file}: link '{name}': the inertia tensor (ixx {xx:g}, iyy {yy:g}, izz {zz:g}, "
-                             f"ixy {xy:g}, ixz {xz:g}, iyz {yz:g}) is not positive semi-definite: principal "
-                             f"moments ({shown}) kg m^2")
-        if moments[2] > moments[0] + moments[1] + _INERTIA_RTOL * scale:
-            raise ModelError(f"{file}: link '{name}': the principal inertia moments ({shown}) kg m^2 break the "
-                             "triangle inequality (the largest must not exceed the sum of the other two): no body "
-                             "has this inertia")
+        slack = inertia_slack(moments)
+        if moments[0] < -slack:
+            if welded is None:
+                welded = welded_links(root, locked)
+            if link.get("name", "") not in welded:
+                raise ModelError(f"{file}: link '{name}': the inertia tensor (ixx {xx:g}, iyy {yy:g}, izz {zz:g}, "
+                                 f"ixy {xy:g}, ixz {xz:g}, iyz {yz:g}) is not positive semi-definite: principal "
+                                 f"moments ({shown}) kg m^2")
+            ignored.append(f"'{name}' ({shown})")
+        elif breaks_triangle(moments):
+            triangle.append(f"'{name}' ({shown})")
+    warnings: list[str] = []
+    if triangle:
+        warnings.append(f"{file}: the principal inertia moments [kg m^2] of {_links_named(triangle)} break the "
+                        "triangle inequality (the largest exceeds the sum of the other two): no rigid body has them; "
+                        "the dynamics are those of the tensor as written")
+    if ignored:
+        warnings.append(f"{file}: the inertia tensor of {_links_named(ignored)} is not positive semi-definite "
+                        "(principal moments [kg m^2]), on a link welded to the fixed base (only fixed joints to "
+                        "the root link): it never enters M0, the dynamics ignore it")
     mimic: dict[str, str] = {}
     for joint in root.iter("joint"):
         kind = joint.get("type")
@@ -247,4 +341,4 @@ def check_physics(root: ET.Element, file: str) -> dict[str, str]:
         mimic_el = joint.find("mimic")
         if mimic_el is not None:
             mimic[joint.get("name", "")] = mimic_el.get("joint", "")
-    return mimic
+    return Physics(mimic, tuple(warnings))

@@ -718,8 +718,6 @@ _LIMIT = '<limit lower="-3.14159265" upper="3.14159265" effort="200" velocity="2
 PHYSICS = {  # URDF edit -> what the one line must name
     "iyy_negative": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('iyy="0.02042125"', 'iyy="-5"'))},
                      ["link2", "-5", "positive semi-definite"]),
-    "triangle_inequality": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('ixx="0.00017"', 'ixx="0.1"'))},
-                            ["link2", "triangle inequality", "0.1"]),
     "inertia_nan": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('ixy="0"', 'ixy="nan"'))}, ["link2", "ixy", "nan"]),
     "inertia_text": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('izz="0.02042125"', 'izz="big"'))},
                      ["link2", "izz", "big"]),
@@ -759,6 +757,79 @@ def test_broken_physics_is_one_line_before_pinocchio_sees_it(tmp_path, capfd, ca
     path = scenario(tmp_path, **{"robot.urdf": str(urdf)})
     code, _, err = cli(capfd, "run", path, "--out", tmp_path / "out")
     assert_bad_input(code, err, str(urdf), *needles, out=tmp_path / "out")  # Pinocchio's own lines are not there
+
+
+def _welded(parent: str, ixy: str) -> tuple[str, str]:
+    """An edit adding link 'antenna' (0.01 kg, ixx = iyy = izz = 1e-6 kg m^2, the given ixy)
+    fixed to `parent`: ixy = 3e-6 makes its tensor indefinite (moments -2e-6, 1e-6, 4e-6)."""
+    return ("</robot>", f'''  <link name="antenna"><inertial><mass value="0.01"/>
+    <inertia ixx="1e-6" ixy="{ixy}" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial></link>
+  <joint name="antenna_joint" type="fixed"><parent link="{parent}"/><child link="antenna"/></joint>
+</robot>''')
+
+
+def test_an_impossible_but_semidefinite_inertia_is_a_warning_and_the_run_works(tmp_path, capfd):
+    # principal moments (0.1, 0.0204, 0.0204): 0.1 > 0.0408 breaks the triangle inequality, yet the tensor is
+    # positive definite, so M0 is: the run goes on with the tensor as written (issue 8's refusal relaxed)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(i=(_LINK2_INERTIA, _LINK2_INERTIA.replace('ixx="0.00017"', 'ixx="0.1"'))))
+    code, _, err = cli(capfd, "run", scenario(tmp_path, **{"robot.urdf": str(urdf)}), "--out", tmp_path / "out")
+    assert code == 0 and not error_lines(err), err
+    (line,) = [w for w in err.splitlines() if "triangle inequality" in w]
+    assert line.startswith("warning: ") and str(urdf) in line and "'link2' (0.0204212, 0.0204212, 0.1)" in line
+    assert "the dynamics are those of the tensor as written" in line
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["status"] == "completed"
+    # and the dynamics are the tensor's: M0's (2, 2) entry holds link2's iyy, unchanged (0.02042125 + m2 r2^2)
+    robot = blf_pin.load_robot(urdf=urdf)
+    assert robot.warnings and "triangle inequality" in robot.warnings[0]
+    np.testing.assert_allclose(robot.mass_matrix(np.zeros(2))[1, 1], 0.02042125 + 0.85 * 0.155**2, rtol=1e-12)
+
+
+def test_an_indefinite_inertia_welded_to_the_base_is_ignored_with_a_warning(tmp_path, capfd):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(w=_welded("base_link", "3e-6")))
+    code, _, err = cli(capfd, "run", scenario(tmp_path, **{"robot.urdf": str(urdf)}), "--out", tmp_path / "out")
+    assert code == 0 and not error_lines(err), err
+    (line,) = [w for w in err.splitlines() if "positive semi-definite" in w]
+    assert str(urdf) in line and "'antenna' (-2e-06, 1e-06, 4e-06)" in line and "welded to the fixed base" in line
+    # ignored indeed: M0 and G0 are those of the arm without it
+    plain = blf_pin.load_robot(urdf=TWO_LINK)
+    robot = blf_pin.load_robot(urdf=urdf)
+    q = np.array([0.3, -0.7])
+    np.testing.assert_array_equal(robot.mass_matrix(q), plain.mass_matrix(q))
+    np.testing.assert_array_equal(robot.gravity_torque(q), plain.gravity_torque(q))
+
+
+@pytest.mark.parametrize("parent", ["link2", "link1"])
+def test_an_indefinite_inertia_on_a_moving_body_is_refused(tmp_path, capfd, parent):
+    # fixed to a link that moves: it moves too, and would make M0 indefinite for a light enough arm
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(w=_welded(parent, "3e-6")))
+    code, _, err = cli(capfd, "run", scenario(tmp_path, **{"robot.urdf": str(urdf)}), "--out", tmp_path / "out")
+    assert_bad_input(code, err, str(urdf), "'antenna'", "not positive semi-definite", "-2e-06", out=tmp_path / "out")
+
+
+def test_an_indefinite_inertia_behind_a_locked_joint_counts_as_welded(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(w=_welded("link1", "3e-6")))
+    robot = blf_pin.load_robot(urdf=urdf, locked_joints=["joint1"])  # link1 and the antenna held still
+    assert robot.n == 1 and any("'antenna'" in w and "welded" in w for w in robot.warnings)
+    with pytest.raises(ModelError, match="'antenna'.*not positive semi-definite"):
+        blf_pin.load_robot(urdf=urdf, locked_joints=["joint2"])  # joint1 still moves link1
+
+
+@pytest.mark.parametrize(("ixy", "passes"), [("1e-13", True), ("3e-12", False)])
+def test_rounding_noise_below_the_absolute_floor_is_semidefinite(tmp_path, ixy, passes):
+    # a point mass (tensor 0) with an off-diagonal ixy: moments -+|ixy|; the floor is 1e-12 kg m^2
+    # (icub's head ships ixz = 2.4e-35 with all else 0), relative slack alone would refuse any of these
+    edit = (_LINK2_INERTIA, f'<inertia ixx="0" ixy="{ixy}" ixz="0" iyy="0" iyz="0" izz="0"/>')
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(i=edit))
+    if passes:
+        assert blf_pin.load_robot(urdf=urdf).n == 2
+    else:
+        with pytest.raises(ModelError, match="'link2'.*not positive semi-definite"):
+            blf_pin.load_robot(urdf=urdf)
 
 
 def test_a_unit_free_axis_is_normalised_not_refused(tmp_path, capfd):

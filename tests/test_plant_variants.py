@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference import I2, M2, TWO_LINK, closed_form_terms
+import yaml
+from reference import I2, M2, SCENARIOS, TWO_LINK, closed_form_terms
 
-from blf_pin.exceptions import ModelError
+from blf_pin import run
+from blf_pin.exceptions import BlfWarning, ModelError
 from blf_pin.friction import DEFAULT_V_EPS, Friction
 from blf_pin.mismatch import Mismatch, Payload, edit_urdf, lumped_disturbance, plant_model
 from blf_pin.model import RobotModel, load_robot
+from blf_pin.scenario import scenario_from_dict
 from blf_pin.sensing import Sensing
 
 RNG = np.random.default_rng(10)
@@ -119,10 +122,29 @@ def test_mismatch_values_are_checked():
         Mismatch(mass_scale={"link2": 0.0})
     with pytest.raises(ModelError, match="mass must be"):
         Payload("link2", -1.0)
-    with pytest.raises(ModelError, match="triangle inequality"):
-        Payload("link2", 1.0, inertia=(1.0, 0.1, 0.1))
+    with pytest.raises(ModelError, match=r"inertia must be \[ixx, iyy, izz\] >= 0"):
+        Payload("link2", 1.0, inertia=(1.0, -0.1, 0.1))  # not positive semi-definite
     with pytest.raises(ModelError, match="com must be"):
         Payload("link2", 1.0, com=(0.0, 1.0))
+
+
+def test_an_impossible_payload_inertia_is_a_warning_and_its_dynamics_as_written(two_link):
+    """(1.0, 0.1, 0.1) kg m^2 breaks the triangle inequality but is positive definite: the plant
+    carries it as written (a payload adds a PSD term to M), with one warning naming it."""
+    payload = Payload("link2", 1.0, inertia=(1.0, 0.1, 0.1))
+    plant = plant_model(two_link, Mismatch(payloads=(payload,)))
+    (warning,) = [w for w in plant.warnings if "triangle inequality" in w]
+    assert "payload on 'link2'" in warning and "[1.0, 0.1, 0.1]" in warning and "as written" in warning
+    # planar arm, axes -y: the payload at link2's origin adds its iyy = 0.1 (and its mass at r = 0) to M[1, 1]
+    q = np.array([0.4, -0.3])
+    M0, M = two_link.mass_matrix(q), plant.mass_matrix(q)
+    np.testing.assert_allclose((M - M0)[1, 1], 0.1, rtol=1e-12)
+    # a short run of the formula-free plant works
+    data = {**yaml.safe_load((SCENARIOS / "paper_case2.yaml").read_text()), "duration": 0.05,
+            "plant": {"payload": {"link": "link2", "mass": 1.0, "inertia": [1.0, 0.1, 0.1]}}}
+    with pytest.warns(BlfWarning, match="payload on 'link2'.*triangle inequality"):
+        s = scenario_from_dict(data, base_dir=SCENARIOS, file="<payload>")
+    assert run(s).completed
 
 
 def test_plant_joints_must_match_the_robot(two_link):
