@@ -185,13 +185,13 @@ def _stays_in_package(uri: str) -> bool:
 _TENSOR_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 # Relative slack on the inertia checks: the rounding of tensors printed to 6-9 digits.
 _INERTIA_RTOL = 1e-6
-# Absolute slack [kg m^2]: a moment within 1e-12 kg m^2 of 0 is 0. Rounding noise in shipped
-# files is far below it (icub's head: ixz = 2.4e-35 with all else 0, moments -/+2.4e-35, where
-# a relative slack on that scale is no slack), and it is far below any real part: the
-# smallest positive principal moment in example-robot-data is ~1e-9 kg m^2 (a 1 g sphere of
-# 1 mm radius has 4e-10), and RobotModel refuses an M0 whose smallest eigenvalue is under
-# 1e-12 of its largest, so a slack of 1e-12 kg m^2 cannot make an arm's M0 indefinite unless
-# its M0 was refused anyway.
+# Absolute slack [kg m^2]: a moment within 1e-12 kg m^2 of 0 is 0. In example-robot-data's
+# URDFs (measured over all of them) the smallest principal moment that is not noise is 1e-8
+# kg m^2 (baxter), while the 54 non-zero moments below 1e-12 are all under 4e-18: rounding
+# noise (icub's head: ixz = 2.4e-35 with all else 0, moments -/+2.4e-35, which a slack
+# relative to that scale does not absorb). A 1 g sphere of 1 mm radius has 4e-10. And
+# RobotModel refuses an M0 whose smallest eigenvalue is under 1e-12 of its largest, so this
+# slack cannot make an arm's M0 indefinite unless that M0 is refused anyway.
 _INERTIA_ATOL = 1e-12
 
 
