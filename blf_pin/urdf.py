@@ -189,9 +189,9 @@ _INERTIA_RTOL = 1e-6
 # URDFs (measured over all of them) the smallest principal moment that is not noise is 1e-8
 # kg m^2 (baxter), while the 54 non-zero moments below 1e-12 are all under 4e-18: rounding
 # noise (icub's head: ixz = 2.4e-35 with all else 0, moments -/+2.4e-35, which a slack
-# relative to that scale does not absorb). A 1 g sphere of 1 mm radius has 4e-10. And
-# RobotModel refuses an M0 whose smallest eigenvalue is under 1e-12 of its largest, so this
-# slack cannot make an arm's M0 indefinite unless that M0 is refused anyway.
+# relative to that scale does not absorb). A 1 g sphere of 1 mm radius has 4e-10. What the
+# slack lets through shifts M0's eigenvalues by ~1e-12 kg m^2 per link at most, and
+# RobotModel checks M0 itself (smallest eigenvalue > 1e-12 of the largest) after this.
 _INERTIA_ATOL = 1e-12
 
 
