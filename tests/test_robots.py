@@ -10,8 +10,10 @@ from reference import ROOT, SCENARIOS
 
 from blf_pin import load_scenario, run
 from blf_pin.cli import main
-from blf_pin.model import load_robot
+from blf_pin.exceptions import ModelError
+from blf_pin.model import example_urdf, load_robot
 from blf_pin.scenario import sampled_data_ratio, scenario_from_dict
+from blf_pin.urdf import read_urdf
 
 
 @pytest.mark.parametrize("name,n", [("panda_tracking", 7), ("ur5_tracking", 6), ("planar3_meshes", 3)])
@@ -52,7 +54,7 @@ def _generic(robot: dict, duration: float = 2.0) -> dict:
     return data
 
 
-@pytest.mark.parametrize("example", ["z1", "xarm7", "so101", "ur10"])
+@pytest.mark.parametrize("example", ["z1", "xarm7", "so101", "ur10", "icub_reduced", "allegro_left_hand"])
 def test_other_example_robots_run_from_one_recipe(example):
     s = scenario_from_dict(_generic({"example": example}), file=f"<{example}>")
     # K2 = w / diag(M0^-1): every diagonal entry of dt M0^-1 K2 is dt w = 0.15
@@ -61,6 +63,41 @@ def test_other_example_robots_run_from_one_recipe(example):
     assert sampled_data_ratio(s.robot, s.q0, s.K2, s.dt)[0] < 1.5
     r = run(s)
     assert r.completed and r.constraint_satisfied, r.failure
+
+
+def _mimic(example: str) -> list[str]:
+    return sorted(read_urdf(*example_urdf(example)).mimic)
+
+
+@pytest.mark.parametrize("example, locked, warned", [
+    # pr2: two head links with moments (0.001, 0.001, 0.01), positive definite but no rigid body's;
+    # its 10 mimic finger joints, the torso (0.31 m of travel, under 2 (margin + X1)) and the
+    # continuous roll joints (no URDF limits for from_urdf) locked
+    ("pr2", ["torso_lift_joint", "l_forearm_roll_joint", "l_wrist_roll_joint", "r_forearm_roll_joint",
+             "r_wrist_roll_joint"], "'sensor_mount_link' (0.001, 0.001, 0.01)"),
+    # tiago: the antennas' tensors are indefinite (moments -3.5e-8, 3.5e-8, 9.1e-8), welded to the base
+    ("tiago_no_hand", ["wheel_left_joint", "wheel_right_joint", "torso_lift_joint"],
+     "'base_antenna_left_link' (-3.53486e-08, 3.50085e-08, 9.08701e-08)"),
+])
+def test_example_robots_with_impossible_inertias_run_with_a_warning(example, locked, warned):
+    s = scenario_from_dict(_generic({"example": example, "locked_joints": _mimic(example) + locked}),
+                           file=f"<{example}>")
+    (warning,) = [w for w in s.warnings if warned in w]
+    assert ("the dynamics are those of the tensor as written" if example == "pr2" else "the dynamics ignore it") \
+        in warning
+    assert np.linalg.eigvalsh(s.robot.mass_matrix(s.q0))[0] > 0
+    r = run(s)
+    assert r.completed and r.constraint_satisfied, r.failure
+
+
+def test_icub_loads_once_its_point_mass_head_has_no_joint_of_its_own():
+    # icub's head: 1.34 kg, inertia tensor 0 but for ixz = 2.4e-35 (rounding noise, accepted); a point mass
+    # on neck_yaw's axis, so neck_yaw moves nothing and M0 is singular: a legitimate refusal, until it is locked
+    with pytest.raises(ModelError, match="M0 is not positive definite.*joint 'neck_yaw' moves no mass"):
+        load_robot(example="icub")
+    robot = load_robot(example="icub", locked_joints=["neck_yaw"])
+    assert robot.n == 31 and not robot.warnings
+    assert load_robot(example="tiago").n == 48  # the whole tiago (wheels, casters, hand) loads too
 
 
 def test_continuous_joints_are_revolute_without_limits():
