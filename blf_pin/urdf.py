@@ -216,16 +216,16 @@ def _floats(file: str, where: str, text: str | None, count: int, default: str) -
     return values
 
 
-def inertia_slack(moments: Sequence[float]) -> float:
+def inertia_slack(moments: Sequence[float] | np.ndarray) -> float:
     """The slack [kg m^2] of the inertia checks for these principal moments: the larger of
     the relative rounding (_INERTIA_RTOL of the largest |moment|) and the absolute floor."""
     return max(_INERTIA_RTOL * max((abs(m) for m in moments), default=0.0), _INERTIA_ATOL)
 
 
-def breaks_triangle(moments: Sequence[float]) -> bool:
+def breaks_triangle(moments: Sequence[float] | np.ndarray) -> bool:
     """Principal moments (any order) whose largest exceeds the sum of the other two (beyond the slack)."""
     low, mid, high = sorted(moments)
-    return high > low + mid + inertia_slack(moments)
+    return bool(high > low + mid + inertia_slack(moments))
 
 
 def welded_links(root: ET.Element, locked: Collection[str] = ()) -> set[str]:
@@ -247,7 +247,8 @@ def welded_links(root: ET.Element, locked: Collection[str] = ()) -> set[str]:
         return set()
     welded = set(roots)
     for link in links:
-        chain, node = [], link
+        chain: list[str] = []
+        node = link
         while node not in welded and node in parent and len(chain) <= len(links):
             up, fixed = parent[node]
             if not fixed:
