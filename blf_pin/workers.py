@@ -101,15 +101,26 @@ class WorkerPool:
         todo = iter(items)
         busy: dict[Connection, Any] = {}  # connection -> its item
         idle = list(self._conns)
+        retry: list[Any] = []  # items whose idle worker had died when they were sent
         exhausted = False
         while True:
-            while idle and not exhausted:
-                item = next(todo, _END)
+            while idle and (retry or not exhausted):
+                item = retry.pop() if retry else next(todo, _END)
                 if item is _END:
                     exhausted = True
                     break
                 conn = idle.pop()
-                conn.send((fn, item))
+                try:
+                    conn.send((fn, item))
+                except OSError:  # the worker died while idle: the item goes to another one
+                    self._conns.remove(conn)
+                    conn.close()
+                    retry.append(item)
+                    if not self._conns:
+                        for rest in retry + list(todo):
+                            yield rest, None, WorkerDied("no worker process is left")
+                        return
+                    continue
                 busy[conn] = item
             if not busy:
                 return

@@ -91,3 +91,13 @@ def test_sigterm_while_workers_send_large_results_ends_the_process_within_3_s(tm
     # the workers end on SIGTERM at once, not through the parent's handler a fork inherits
     # (which raised in each worker and printed its traceback)
     assert "Traceback" not in p.stderr.read()
+
+
+def test_a_worker_killed_while_idle_hands_its_next_item_to_another():
+    with WorkerPool(2) as pool:
+        assert sorted(item for item, _, _ in pool.map_unordered(square, [1, 2])) == [1, 2]  # both started
+        victim = pool._processes[0]
+        victim.kill()  # idle between two maps: the next item sent to it cannot be delivered
+        victim.join(2.0)
+        got = {item: (value, error) for item, value, error in pool.map_unordered(square, range(6))}
+    assert got == {i: (i * i, None) for i in range(6)}  # all run by the surviving worker
