@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .. import fast
 from ..batch import RunSummary, batch_key, simulate_batch, unsupported
 from .table import JOINT_METRICS
 
@@ -26,9 +27,16 @@ if TYPE_CHECKING:
 # (measured on the 2-core machine: threads lose to --jobs processes, see README)
 THREADS = max(1, int(os.environ.get("BLF_PIN_BATCH_THREADS", "1") or 1))
 
+# Fewer runs than this in a group go one by one: a batched step costs ~100 numpy calls plus
+# Pinocchio per run, so a small batch loses to single runs. Measured crossover (paper case 2
+# and the Panda, run-steps/s against B): B ~ 12-16 against the compiled single run (17 us/step),
+# B ~ 4 against the numpy path's (45 us/step).
+MIN_BATCH = {True: 16, False: 4}  # keyed by blf_pin.fast.enabled()
+
 
 def simulate_batched(runs: list[tuple[int, Scenario]], base: Base) -> Iterator[tuple[int, dict[str, Any]]]:
-    """ENGINES["batched"]: the chunk's supported runs in one batch, the others one by one."""
+    """ENGINES["batched"]: the chunk's supported runs in one batch (MIN_BATCH of them at least),
+    the others one by one."""
     from .engine import simulate_single
 
     if base.runs_dir is not None:  # each run's own files need its whole trajectory
@@ -39,7 +47,11 @@ def simulate_batched(runs: list[tuple[int, Scenario]], base: Base) -> Iterator[t
     for r, s in runs:
         if unsupported(s) is None:
             groups.setdefault(batch_key(s), []).append((r, s))
+    smallest = MIN_BATCH[fast.enabled()]
     for group in groups.values():
+        if len(group) < smallest:
+            single.extend(group)
+            continue
         summaries = simulate_batch([s for _, s in group], transient=base.transient, threads=THREADS)
         for (r, s), summary in zip(group, summaries):
             yield r, summary_row(summary, s)
