@@ -34,6 +34,7 @@ import numpy as np
 
 from .exceptions import ModelError
 from .model import RobotModel, example_urdf
+from .urdf import breaks_triangle
 
 _INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
@@ -54,11 +55,9 @@ class Payload:
             raise ModelError(f"payload on {self.link!r}: mass must be finite and > 0 kg, got {self.mass}")
         if len(com) != 3 or not np.all(np.isfinite(com)):
             raise ModelError(f"payload on {self.link!r}: com must be [x, y, z] in m, got {list(com)}")
-        ixx, iyy, izz = inertia if len(inertia) == 3 else (np.nan,) * 3
-        if not (np.all(np.isfinite(inertia)) and min(inertia, default=-1) >= 0
-                and ixx + iyy >= izz and iyy + izz >= ixx and ixx + izz >= iyy):
-            raise ModelError(f"payload on {self.link!r}: inertia must be [ixx, iyy, izz] >= 0 kg m^2 obeying "
-                             f"the triangle inequality, got {list(inertia)}")
+        if not (len(inertia) == 3 and np.all(np.isfinite(inertia)) and min(inertia) >= 0):
+            raise ModelError(f"payload on {self.link!r}: inertia must be [ixx, iyy, izz] >= 0 kg m^2 (principal "
+                             f"moments about com), got {list(inertia)}")
         object.__setattr__(self, "mass", float(self.mass))
         object.__setattr__(self, "com", com)
         object.__setattr__(self, "inertia", inertia)
@@ -91,7 +90,7 @@ def edit_urdf(xml: str, mismatch: Mismatch, source: str = "<urdf>") -> str:
     its link by `<joint name="payload_<i>_<link>_joint" type="fixed">` at the link's origin.
     """
     root = ET.fromstring(xml)
-    links = {link.get("name"): link for link in root.iter("link")}
+    links = {name: link for link in root.iter("link") if (name := link.get("name")) is not None}
 
     def find(name: str, what: str) -> ET.Element:
         if name not in links:
@@ -104,7 +103,7 @@ def edit_urdf(xml: str, mismatch: Mismatch, source: str = "<urdf>") -> str:
     for name, s in mismatch.mass_scale.items():
         inertial = find(name, "scale.mass").find("inertial")
         mass = None if inertial is None else inertial.find("mass")
-        if mass is None:
+        if inertial is None or mass is None:
             raise ModelError(f"{source}: scale.mass names link {name!r}, which has no <inertial> mass to scale")
         mass.set("value", repr(float(mass.get("value", "0")) * s))
         inertia = inertial.find("inertia")
@@ -167,6 +166,12 @@ def plant_model(
     edit = partial(edit_urdf, mismatch=mismatch, source=str(path)) if mismatch.edits_urdf else None
     plant = RobotModel.from_urdf(path, package_dirs=dirs, gravity=robot.gravity, lock=lock or None, edit=edit)
     check_joints(plant, robot)
+    impossible = [p for p in mismatch.payloads if breaks_triangle(p.inertia)]
+    if impossible:  # positive semi-definite all the same: a warning, as for a URDF's (blf_pin.urdf)
+        plant.warnings = (*plant.warnings, *(
+            f"{plant.source}: payload on {p.link!r}: the principal inertia moments {list(p.inertia)} kg m^2 break the "
+            "triangle inequality (the largest exceeds the sum of the other two): no rigid body has them; the "
+            "dynamics are those of the tensor as written" for p in impossible))
     if mismatch.armature is not None:
         a = mismatch.armature
         if isinstance(a, Mapping):

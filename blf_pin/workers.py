@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import multiprocessing
 import pickle
+import signal
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.connection import Connection, wait
-from typing import Any
+from typing import Any, cast
 
 
 class WorkerDied(RuntimeError):
@@ -31,7 +32,15 @@ class WorkerDied(RuntimeError):
 
 
 def _serve(conn: Connection, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
-    """The worker: run each (fn, item) received and send back (True, value) or (False, error)."""
+    """The worker: run each (fn, item) received and send back (True, value) or (False, error).
+
+    It starts with SIGINT and SIGTERM blocked (WorkerPool._start): Ctrl-C is the parent's to
+    handle (a terminal sends it to the whole process group) and SIGTERM ends the worker at once
+    (the parent sends it to stop the work), without the parent's Python handlers a fork
+    inherits, which would print a traceback from every worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
     if initializer is not None:
         initializer(*initargs)
     while True:
@@ -74,7 +83,11 @@ class WorkerPool:
         for _ in range(self.workers):
             ours, theirs = ctx.Pipe(duplex=True)
             process = ctx.Process(target=_serve, args=(theirs, self._initializer, self._initargs), daemon=True)
-            process.start()
+            held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)  # until the worker has its own handlers
+            try:
+                process.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, held)  # a signal that came meanwhile: now
             theirs.close()  # the worker's end lives only in the worker: its death is our end of file
             self._processes.append(process)
             self._conns.append(ours)
@@ -88,32 +101,44 @@ class WorkerPool:
         todo = iter(items)
         busy: dict[Connection, Any] = {}  # connection -> its item
         idle = list(self._conns)
+        retry: list[Any] = []  # items whose idle worker had died when they were sent
         exhausted = False
         while True:
-            while idle and not exhausted:
-                item = next(todo, _END)
+            while idle and (retry or not exhausted):
+                item = retry.pop() if retry else next(todo, _END)
                 if item is _END:
                     exhausted = True
                     break
                 conn = idle.pop()
-                conn.send((fn, item))
+                try:
+                    conn.send((fn, item))
+                except OSError:  # the worker died while idle: the item goes to another one
+                    self._conns.remove(conn)
+                    conn.close()
+                    retry.append(item)
+                    if not self._conns:
+                        for rest in retry + list(todo):
+                            yield rest, None, WorkerDied("no worker process is left")
+                        return
+                    continue
                 busy[conn] = item
             if not busy:
                 return
-            for conn in wait(list(busy)):
-                item = busy.pop(conn)  # type: ignore[call-overload]
+            for ready in wait(list(busy)):
+                conn = cast(Connection, ready)  # wait returns the objects it was given (typed: any waitable)
+                item = busy.pop(conn)
                 try:
-                    ok, value = conn.recv()  # type: ignore[union-attr]
+                    ok, value = conn.recv()
                 except (EOFError, OSError):
-                    self._conns.remove(conn)  # type: ignore[arg-type]
-                    conn.close()  # type: ignore[union-attr]
+                    self._conns.remove(conn)
+                    conn.close()
                     yield item, None, WorkerDied("a worker process ended before it sent its result")
                     if not self._conns:  # every worker died: the rest cannot run
                         for rest in list(busy.values()) + list(todo):
                             yield rest, None, WorkerDied("no worker process is left")
                         return
                     continue
-                idle.append(conn)  # type: ignore[arg-type]
+                idle.append(conn)
                 yield (item, value, None) if ok else (item, None, value)
 
     def close(self) -> None:
@@ -152,3 +177,4 @@ class WorkerPool:
 
 
 _END = object()
+_STOP = {signal.SIGINT, signal.SIGTERM}

@@ -40,7 +40,7 @@ from reference import ROOT, SCENARIOS, TWO_LINK
 
 import blf_pin
 from blf_pin.cli import main
-from blf_pin.exceptions import BlfError, ModelError, ScenarioError, SimulationError
+from blf_pin.exceptions import BlfError, InputTypeError, ModelError, ScenarioError, SimulationError
 
 URDF_TEXT = TWO_LINK.read_text()
 TINY = {  # the paper's arm, case 2's law, observer and disturbance; 21 steps
@@ -271,6 +271,7 @@ def test_compare_in_worker_processes_reports_failures_in_one_line(tmp_path):
         assert_consistent(out / b, complete=False)
 
 
+@pytest.mark.serial
 def test_a_worker_killed_mid_run_is_one_line_and_no_process_is_left(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, duration=60.0, observer=None, disturbance=None), "--out", out,
@@ -484,6 +485,7 @@ def test_the_python_api_refuses_to_replace_a_folder_of_other_files(tmp_path):
     assert (tmp_path / "mine" / "thesis.tex").read_text() == "years of work\n"
 
 
+@pytest.mark.serial
 def test_a_kill_between_files_leaves_the_previous_set_whole(tmp_path):
     out = tmp_path / "out"
     assert blf("run", scenario(tmp_path, duration=1.0, observer=None), "--out", out, "--no-plots").returncode == 0
@@ -518,6 +520,7 @@ def _mtimes(folder: Path, pattern: str) -> list[int]:
 SLOW = {"duration": 60.0, "observer": None, "disturbance": None}  # 60,001 cheap steps
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
 def test_a_signal_stops_a_run_which_keeps_every_step(tmp_path, sig, code):
     out = tmp_path / "out"
@@ -531,6 +534,7 @@ def test_a_signal_stops_a_run_which_keeps_every_step(tmp_path, sig, code):
     assert 0 < m["steps"] < m["planned_steps"]
 
 
+@pytest.mark.serial
 def test_sigterm_to_compare_ends_it_and_its_workers_within_2_s_keeping_finished_runs(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, **SLOW), "--out", out, "--barriers", "quadratic,log,tan",
@@ -553,6 +557,7 @@ def test_sigterm_to_compare_ends_it_and_its_workers_within_2_s_keeping_finished_
     no_litter(tmp_path, {"s.yaml", "cmp"})
 
 
+@pytest.mark.serial
 def test_ctrl_c_to_compare_ends_its_workers_within_2_s(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, **SLOW), "--out", out, "--barriers", "improved_log,log",
@@ -570,6 +575,7 @@ def test_ctrl_c_to_compare_ends_its_workers_within_2_s(tmp_path):
     no_litter(tmp_path, {"s.yaml"})
 
 
+@pytest.mark.serial
 def test_ctrl_c_on_compare_jobs_1_stops_everything(tmp_path):
     out = tmp_path / "cmp"
     proc = Proc("compare", scenario(tmp_path, **SLOW), "--out", out, "--barriers", "quadratic,improved_log",
@@ -584,6 +590,7 @@ def test_ctrl_c_on_compare_jobs_1_stops_everything(tmp_path):
     assert not (out / "comparison.csv").exists()
 
 
+@pytest.mark.serial
 def test_ctrl_c_while_the_files_are_written_leaves_a_whole_set(tmp_path):
     out = tmp_path / "out"  # 30,001 rows take ~0.3 s to write
     proc = Proc("run", scenario(tmp_path, **{**SLOW, "duration": 30.0}), "--out", out, "--no-plots")
@@ -599,6 +606,7 @@ def test_ctrl_c_while_the_files_are_written_leaves_a_whole_set(tmp_path):
     no_litter(tmp_path, {"s.yaml", "out"})
 
 
+@pytest.mark.serial
 def test_sigterm_during_view_stops_the_viewer_server(tmp_path):
     pytest.importorskip("meshcat")
     proc = Proc("run", scenario(tmp_path, **SLOW), "--out", tmp_path / "out", "--no-plots", "--view")
@@ -612,6 +620,7 @@ def test_sigterm_during_view_stops_the_viewer_server(tmp_path):
     assert_consistent(tmp_path / "out", complete=False)
 
 
+@pytest.mark.serial
 def test_deferred_holds_a_signal_until_the_section_ends():
     from blf_pin.interrupts import Terminated, deferred, handle_signals
 
@@ -625,6 +634,7 @@ def test_deferred_holds_a_signal_until_the_section_ends():
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # restored
 
 
+@pytest.mark.serial
 def test_deferred_without_the_cli_holds_ctrl_c_too():
     from blf_pin.interrupts import deferred
 
@@ -672,6 +682,7 @@ def test_the_loader_survives_what_a_file_can_hold(tmp_path, capfd, case):
     assert key in assert_bad_input(code, err, str(path))
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("case", ["alias_bomb_in_a_message", "huge_file", "dev_zero", "fifo", "folder"])
 def test_the_loader_neither_hangs_nor_runs_out_of_memory(tmp_path, case):
     # each in a process of its own (1 GiB of address space, 8 s): these hang or exhaust memory when unbounded
@@ -707,8 +718,6 @@ _LIMIT = '<limit lower="-3.14159265" upper="3.14159265" effort="200" velocity="2
 PHYSICS = {  # URDF edit -> what the one line must name
     "iyy_negative": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('iyy="0.02042125"', 'iyy="-5"'))},
                      ["link2", "-5", "positive semi-definite"]),
-    "triangle_inequality": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('ixx="0.00017"', 'ixx="0.1"'))},
-                            ["link2", "triangle inequality", "0.1"]),
     "inertia_nan": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('ixy="0"', 'ixy="nan"'))}, ["link2", "ixy", "nan"]),
     "inertia_text": ({"i": (_LINK2_INERTIA, _LINK2_INERTIA.replace('izz="0.02042125"', 'izz="big"'))},
                      ["link2", "izz", "big"]),
@@ -748,6 +757,79 @@ def test_broken_physics_is_one_line_before_pinocchio_sees_it(tmp_path, capfd, ca
     path = scenario(tmp_path, **{"robot.urdf": str(urdf)})
     code, _, err = cli(capfd, "run", path, "--out", tmp_path / "out")
     assert_bad_input(code, err, str(urdf), *needles, out=tmp_path / "out")  # Pinocchio's own lines are not there
+
+
+def _welded(parent: str, ixy: str) -> tuple[str, str]:
+    """An edit adding link 'antenna' (0.01 kg, ixx = iyy = izz = 1e-6 kg m^2, the given ixy)
+    fixed to `parent`: ixy = 3e-6 makes its tensor indefinite (moments -2e-6, 1e-6, 4e-6)."""
+    return ("</robot>", f'''  <link name="antenna"><inertial><mass value="0.01"/>
+    <inertia ixx="1e-6" ixy="{ixy}" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial></link>
+  <joint name="antenna_joint" type="fixed"><parent link="{parent}"/><child link="antenna"/></joint>
+</robot>''')
+
+
+def test_an_impossible_but_semidefinite_inertia_is_a_warning_and_the_run_works(tmp_path, capfd):
+    # principal moments (0.1, 0.0204, 0.0204): 0.1 > 0.0408 breaks the triangle inequality, yet the tensor is
+    # positive definite, so M0 is: the run goes on with the tensor as written (issue 8's refusal relaxed)
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(i=(_LINK2_INERTIA, _LINK2_INERTIA.replace('ixx="0.00017"', 'ixx="0.1"'))))
+    code, _, err = cli(capfd, "run", scenario(tmp_path, **{"robot.urdf": str(urdf)}), "--out", tmp_path / "out")
+    assert code == 0 and not error_lines(err), err
+    (line,) = [w for w in err.splitlines() if "triangle inequality" in w]
+    assert line.startswith("warning: ") and str(urdf) in line and "'link2' (0.0204212, 0.0204212, 0.1)" in line
+    assert "the dynamics are those of the tensor as written" in line
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["status"] == "completed"
+    # and the dynamics are the tensor's: M0's (2, 2) entry holds link2's iyy, unchanged (0.02042125 + m2 r2^2)
+    robot = blf_pin.load_robot(urdf=urdf)
+    assert robot.warnings and "triangle inequality" in robot.warnings[0]
+    np.testing.assert_allclose(robot.mass_matrix(np.zeros(2))[1, 1], 0.02042125 + 0.85 * 0.155**2, rtol=1e-12)
+
+
+def test_an_indefinite_inertia_welded_to_the_base_is_ignored_with_a_warning(tmp_path, capfd):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(w=_welded("base_link", "3e-6")))
+    code, _, err = cli(capfd, "run", scenario(tmp_path, **{"robot.urdf": str(urdf)}), "--out", tmp_path / "out")
+    assert code == 0 and not error_lines(err), err
+    (line,) = [w for w in err.splitlines() if "positive semi-definite" in w]
+    assert str(urdf) in line and "'antenna' (-2e-06, 1e-06, 4e-06)" in line and "welded to the fixed base" in line
+    # ignored indeed: M0 and G0 are those of the arm without it
+    plain = blf_pin.load_robot(urdf=TWO_LINK)
+    robot = blf_pin.load_robot(urdf=urdf)
+    q = np.array([0.3, -0.7])
+    np.testing.assert_array_equal(robot.mass_matrix(q), plain.mass_matrix(q))
+    np.testing.assert_array_equal(robot.gravity_torque(q), plain.gravity_torque(q))
+
+
+@pytest.mark.parametrize("parent", ["link2", "link1"])
+def test_an_indefinite_inertia_on_a_moving_body_is_refused(tmp_path, capfd, parent):
+    # fixed to a link that moves: it moves too, and would make M0 indefinite for a light enough arm
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(w=_welded(parent, "3e-6")))
+    code, _, err = cli(capfd, "run", scenario(tmp_path, **{"robot.urdf": str(urdf)}), "--out", tmp_path / "out")
+    assert_bad_input(code, err, str(urdf), "'antenna'", "not positive semi-definite", "-2e-06", out=tmp_path / "out")
+
+
+def test_an_indefinite_inertia_behind_a_locked_joint_counts_as_welded(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(w=_welded("link1", "3e-6")))
+    robot = blf_pin.load_robot(urdf=urdf, locked_joints=["joint1"])  # link1 and the antenna held still
+    assert robot.n == 1 and any("'antenna'" in w and "welded" in w for w in robot.warnings)
+    with pytest.raises(ModelError, match="'antenna'.*not positive semi-definite"):
+        blf_pin.load_robot(urdf=urdf, locked_joints=["joint2"])  # joint1 still moves link1
+
+
+@pytest.mark.parametrize(("ixy", "passes"), [("1e-13", True), ("3e-12", False)])
+def test_rounding_noise_below_the_absolute_floor_is_semidefinite(tmp_path, ixy, passes):
+    # a point mass (tensor 0) with an off-diagonal ixy: moments -+|ixy|; the floor is 1e-12 kg m^2
+    # (icub's head ships ixz = 2.4e-35 with all else 0), relative slack alone would refuse any of these
+    edit = (_LINK2_INERTIA, f'<inertia ixx="0" ixy="{ixy}" ixz="0" iyy="0" iyz="0" izz="0"/>')
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_urdf(i=edit))
+    if passes:
+        assert blf_pin.load_robot(urdf=urdf).n == 2
+    else:
+        with pytest.raises(ModelError, match="'link2'.*not positive semi-definite"):
+            blf_pin.load_robot(urdf=urdf)
 
 
 def test_a_unit_free_axis_is_normalised_not_refused(tmp_path, capfd):
@@ -968,6 +1050,60 @@ def test_the_python_api_raises_the_packages_errors(api, case):
     assert "\n" not in str(info.value) and str(info.value)
 
 
+class _ReprRaises:
+    def __repr__(self):
+        raise RuntimeError("a user's __repr__ that fails")
+
+
+def _nested(depth: int) -> list:
+    value: list = []
+    for _ in range(depth):
+        value = [value]
+    return value
+
+
+@pytest.mark.parametrize("value, shown", [
+    (list(range(10**6)) + ["x"], "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16..."),
+    (_nested(5000), "[[[[[[[[[...]]]]]]]]]"),  # a full repr would recurse 5000 deep
+    ([_ReprRaises(), 1.0], "[<_ReprRaises>, 1.0]"),  # its repr is never called
+])
+def test_an_arguments_value_is_shown_in_bounded_time_and_size(value, shown):
+    # the Python API's argument checks show a value with blf_pin.text.show (as the loader does):
+    # at most 60 characters, without building a full repr (no recursion, no user __repr__)
+    with pytest.raises(InputTypeError) as info:
+        blf_pin.BLFController(value, [20.0, 20.0])
+    assert str(info.value) == f"BLFController.k1: expected numbers, got {shown}"
+    assert len(shown) <= 60
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"samples": -10**5000}, "<sweep>: samples: expected a positive whole number of draws, got <an integer of "
+                             "5001 digits>"),
+    ({"samples": 10**5000}, "<sweep>: samples: <an integer of 5001 digits> draws of nothing: no axis of vary is "
+                            "uniform or normal"),
+    ({"vary": {"controller.K2": {"grid": [_nested(3000)]}}},
+     "<sweep>: vary.controller.K2.grid[0]: expected a number, text, true/false, null or a list of numbers (per "
+     "joint), got [[[[[[[[[...]]]]]]]]]"),
+])
+def test_a_sweep_mapping_of_the_python_api_is_shown_bounded(change, message):
+    # a sweep given as a mapping never went through the YAML loader's bounds: an integer past
+    # Python's int-string limit and a 3000-deep list are shown, not a ValueError / RecursionError
+    from blf_pin.study import sweep_from_dict
+
+    data = {"version": 1, "name": "t", "scenario": str(SCENARIOS / "paper_case2.yaml"),
+            "vary": {"controller.K2": {"grid": [10.0, 20.0]}}, "samples": None, **change}
+    with pytest.raises(ScenarioError) as info:
+        sweep_from_dict(data)
+    assert str(info.value) == message
+
+
+def test_load_sweep_of_a_mapping_is_a_type_error():
+    with pytest.raises(InputTypeError) as info:
+        blf_pin.load_sweep({"version": 1})
+    assert str(info.value) == ("load_sweep: expected the path of a sweep file, got {'version': 1} (blf_pin.sweep "
+                               "takes a mapping too)")
+
+
 def test_the_error_classes_are_also_the_builtins():
     from blf_pin.exceptions import ConstraintBreach, InputTypeError, Interrupted
 
@@ -1031,7 +1167,8 @@ def test_a_newline_in_a_path_stays_on_one_line(tmp_path, capfd, where):
     elif where == "scenario":
         args[1] = tmp_path / f"{weird}.yaml"
     elif where == "urdf":
-        args[1] = scenario(tmp_path, **{"robot.urdf": str(tmp_path / f"{weird}.urdf")})
+        # relative (to the scenario's folder): a long temporary path would be cut from the message
+        args[1] = scenario(tmp_path, **{"robot.urdf": f"{weird}.urdf"})
     else:
         args += ["--record", tmp_path / "file" / f"{weird}.html"]
     code, _, err = cli(capfd, *args)

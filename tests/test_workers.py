@@ -69,13 +69,14 @@ SCRIPT = textwrap.dedent("""
 """)
 
 
+@pytest.mark.serial
 @pytest.mark.parametrize("delay", [0.05, 0.3, 0.6, 1.0])
 def test_sigterm_while_workers_send_large_results_ends_the_process_within_3_s(tmp_path, delay):
     # Results of 300 MB take ~0.1-0.5 s each to send: at some of these delays the signal lands
     # mid-transfer. 3 s: stop() gives a worker 1 s after SIGTERM before SIGKILL, plus start-up.
     script = tmp_path / "s.py"
     script.write_text(SCRIPT)
-    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout.readline().strip() == "started"
     time.sleep(delay)
     t0 = time.monotonic()
@@ -87,3 +88,16 @@ def test_sigterm_while_workers_send_large_results_ends_the_process_within_3_s(tm
             p.kill()
     assert code == 143 and time.monotonic() - t0 < 3.0
     assert "stopped" in p.stdout.read()
+    # the workers end on SIGTERM at once, not through the parent's handler a fork inherits
+    # (which raised in each worker and printed its traceback)
+    assert "Traceback" not in p.stderr.read()
+
+
+def test_a_worker_killed_while_idle_hands_its_next_item_to_another():
+    with WorkerPool(2) as pool:
+        assert sorted(item for item, _, _ in pool.map_unordered(square, [1, 2])) == [1, 2]  # both started
+        victim = pool._processes[0]
+        victim.kill()  # idle between two maps: the next item sent to it cannot be delivered
+        victim.join(2.0)
+        got = {item: (value, error) for item, value, error in pool.map_unordered(square, range(6))}
+    assert got == {i: (i * i, None) for i in range(6)}  # all run by the surviving worker
