@@ -38,13 +38,10 @@ or barrier-mode when both vary.
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import ctypes
 import io
 import math
 import os
-import signal
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
@@ -302,18 +299,6 @@ def parse_saturation(text: str) -> tuple[str, ...]:
     return names
 
 
-def _worker_init(parent: int) -> None:
-    """In each worker process: Ctrl-C is the parent's to handle (the terminal sends it to the
-    whole process group), SIGTERM ends the worker at once (the parent sends it to stop the
-    work), and the worker dies with its parent, even one killed by SIGKILL (Linux)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    with contextlib.suppress(AttributeError, OSError):
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # the parent died before the line above
-        os._exit(1)
-
-
 def _worker_failure(scenario: Scenario, task: _Task, error: BaseException) -> SimResult:
     """The result of a barrier whose worker failed for a reason other than the run itself
     (killed, out of memory, a bug): no step, and the failure in one line."""
@@ -328,7 +313,7 @@ def _worker_failure(scenario: Scenario, task: _Task, error: BaseException) -> Si
 def _run_parallel(scenario: Scenario, tasks: list[_Task], workers: int,
                   on_done: Callable[[str, SimResult], None] | None) -> list[SimResult]:
     results: list[SimResult | None] = [None] * len(tasks)
-    with WorkerPool(workers, initializer=_worker_init, initargs=(os.getpid(),)) as pool:  # an error stops them
+    with WorkerPool(workers) as pool:  # an error stops them
         for (i, _), result, error in pool.map_unordered(_run_indexed, list(enumerate(tasks))):
             if isinstance(error, (ScenarioError, ModelError, MissingExtra)):  # e.g. the scenario file changed
                 raise error

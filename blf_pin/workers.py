@@ -8,7 +8,7 @@ hung after SIGTERM, about one time in six). Here each worker has its own pipe, t
 closes the worker's end after the start, and the main thread waits on the pipes itself: a
 dead worker is an end of file on its pipe, never a wait, and stopping is killing the workers.
 
-    with WorkerPool(2, initializer=init) as pool:
+    with WorkerPool(2) as pool:
         for item, value, error in pool.map_unordered(fn, items):
             ...  # error: the exception fn raised in the worker, or WorkerDied
 
@@ -19,7 +19,10 @@ results are pickled: module-level functions and plain data.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
+import os
 import pickle
 import signal
 from collections.abc import Callable, Iterable, Iterator
@@ -31,18 +34,21 @@ class WorkerDied(RuntimeError):
     """A worker process ended (killed, out of memory, os._exit) before it sent its result."""
 
 
-def _serve(conn: Connection, initializer: Callable[..., None] | None, initargs: tuple[Any, ...]) -> None:
+def _serve(conn: Connection, parent: int) -> None:
     """The worker: run each (fn, item) received and send back (True, value) or (False, error).
 
     It starts with SIGINT and SIGTERM blocked (WorkerPool._start): Ctrl-C is the parent's to
     handle (a terminal sends it to the whole process group) and SIGTERM ends the worker at once
     (the parent sends it to stop the work), without the parent's Python handlers a fork
-    inherits, which would print a traceback from every worker."""
+    inherits, which would print a traceback from every worker. The worker dies with its
+    parent, even one killed by SIGKILL (Linux: PR_SET_PDEATHSIG)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP)
-    if initializer is not None:
-        initializer(*initargs)
+    with contextlib.suppress(AttributeError, OSError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent died before the line above
+        os._exit(1)
     while True:
         try:
             message = conn.recv()
@@ -68,13 +74,10 @@ def _serve(conn: Connection, initializer: Callable[..., None] | None, initargs: 
 class WorkerPool:
     """`workers` processes started on the first `map_unordered`; `stop()` kills them now."""
 
-    def __init__(self, workers: int, initializer: Callable[..., None] | None = None,
-                 initargs: tuple[Any, ...] = ()) -> None:
+    def __init__(self, workers: int) -> None:
         if workers < 1:
             raise ValueError(f"expected at least one worker, got {workers}")
         self.workers = workers
-        self._initializer = initializer
-        self._initargs = initargs
         self._processes: list[multiprocessing.process.BaseProcess] = []
         self._conns: list[Connection] = []
 
@@ -82,7 +85,7 @@ class WorkerPool:
         ctx = multiprocessing.get_context()
         for _ in range(self.workers):
             ours, theirs = ctx.Pipe(duplex=True)
-            process = ctx.Process(target=_serve, args=(theirs, self._initializer, self._initargs), daemon=True)
+            process = ctx.Process(target=_serve, args=(theirs, os.getpid()), daemon=True)
             held = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP)  # until the worker has its own handlers
             try:
                 process.start()

@@ -22,7 +22,6 @@ import atexit
 import logging
 import os
 import shutil
-import signal
 import tempfile
 from collections.abc import Iterable, Iterator
 from typing import Any, Protocol
@@ -61,10 +60,6 @@ class Serial:
         pass
 
 
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class Processes:
     """Chunks in `jobs` local worker processes (blf_pin.workers: a killed worker never hangs us)."""
 
@@ -74,7 +69,7 @@ class Processes:
         self._pool: WorkerPool | None = None
 
     def execute(self, chunks: Iterable[Chunk]) -> Iterator[tuple[Chunk, Rows]]:
-        self._pool = pool = WorkerPool(self.workers, initializer=_ignore_sigint)
+        self._pool = pool = WorkerPool(self.workers)
         for chunk, rows, error in pool.map_unordered(run_chunk, chunks):
             if isinstance(error, WorkerDied):
                 raise WorkerLost(f"a worker process died while running runs {_span(chunk)}; the table keeps "
