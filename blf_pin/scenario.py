@@ -510,15 +510,21 @@ def _observer(b: _Build) -> None:
     b.resolved["observer"] = None if kf is None else {"type": observer_type, "kf": kf.tolist()}
 
 
+def _inertia_scale_below(b: _Build, safe: float) -> tuple[float, float]:
+    """(w, ratio at w = 1) for the K2: {scale_by_inertia: w} suggestion: with K2 = w / diag(M0^-1)
+    the sampled-data ratio is linear in w, so w = 0.9 safe / ratio(w = 1) (rounded down) passes."""
+    q0, dt = b.fields["q0"], b.fields["dt"]
+    per_w = sampled_data_ratio(b.robot, q0, 1.0 / _inverse_diagonal(b.robot, q0), dt)[0]
+    return _round_down(0.9 * safe / per_w), per_w
+
+
 def _sampled_data(b: _Build) -> None:
     """Warn when the zero-order-hold velocity loop is near divergence; suggest a K2 that is not."""
     q0, K2, dt = b.fields["q0"], b.fields["K2"], b.fields["dt"]
     rho, lam = sampled_data_ratio(b.robot, q0, K2, dt)
     safe = SAMPLED_DATA_SAFE_FRACTION * SAMPLED_DATA_LIMIT
     if rho > safe:
-        # with K2 = w / diag(M0^-1) the ratio is linear in w: w = 0.9 safe / ratio(w = 1) passes
-        per_w = sampled_data_ratio(b.robot, q0, 1.0 / _inverse_diagonal(b.robot, q0), dt)[0]
-        w = _round_down(0.9 * safe / per_w)
+        w, per_w = _inertia_scale_below(b, safe)
         b.warn(f"controller.K2 = {K2.tolist()} with dt = {dt:.6g} s: the zero-order-hold velocity error evolves "
                f"as e2[k+1] = (I - dt M0^-1 K2) e2[k], whose largest eigenvalue of dt M0^-1 K2 at q0 is {rho:.3g} "
                f"(dt K2 / lambda_min(M0(q0)) for a scalar K2; lambda_min = {lam:.4g} kg m^2); it diverges above "
@@ -668,8 +674,7 @@ def _check_delay(b: _Build, delay: int) -> None:
     limit = delayed_sampled_data_limit(delay)
     safe = SAMPLED_DATA_SAFE_FRACTION * limit
     if rho > safe:
-        per_w = sampled_data_ratio(b.robot, q0, 1.0 / _inverse_diagonal(b.robot, q0), dt)[0]
-        w = _round_down(0.9 * safe / per_w)
+        w = _inertia_scale_below(b, safe)[0]
         b.warn(f"sensing.delay_steps = {delay}: with the state measured {delay} steps late the zero-order-hold "
                f"velocity error evolves as e2[k+1] = e2[k] - dt M0^-1 K2 e2[k-{delay}], which diverges when the "
                f"largest eigenvalue of dt M0^-1 K2 exceeds 2 sin(pi / {2 * (2 * delay + 1)}) = {limit:.3g}; it is "
