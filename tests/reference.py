@@ -1,4 +1,5 @@
-"""The independent 2-link closed form (paper eq. 51, G11 corrected) and test paths.
+"""The independent 2-link closed form (paper eq. 51, G11 corrected), test paths, and two small
+helpers of the tests (the command line in-process, a shipped scenario with changes).
 
 Never used by the package: it is the check Pinocchio is compared with."""
 
@@ -11,6 +12,31 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 TWO_LINK = ROOT / "urdf" / "two_link.urdf"
+
+
+
+def cli(args, capsys):
+    """blf_pin.cli.main(args) in this process: (exit code, stdout, stderr)."""
+    from blf_pin.cli import main
+
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def shipped(name: str = "paper_case2", **changes):
+    """A shipped scenario with changes, `group__key=value` for one level down ("controller__K2")."""
+    from blf_pin.scenario import read_yaml, scenario_from_dict
+
+    data = read_yaml(SCENARIOS / f"{name}.yaml")
+    for key, value in changes.items():
+        *parents, last = key.split("__")
+        target = data
+        for part in parents:
+            target = target[part]
+        target[last] = value
+    return scenario_from_dict(data, base_dir=SCENARIOS)
+
 
 # The paper's arm (DESIGN.md section 3).
 M1, M2, L1, L2, GRAV = 2.0, 0.85, 0.35, 0.31, 9.81

@@ -12,11 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from reference import ROOT, SCENARIOS
+from reference import ROOT, SCENARIOS, cli
 
 from blf_pin import ConstraintBreach, ScenarioError, SimulationError, load_scenario
 from blf_pin.barrier import BARRIERS, ImprovedLog, Log
-from blf_pin.cli import main
 from blf_pin.compare import csv_text, markdown, run_comparison, settling_time, summarize
 
 URDF = str(ROOT / "urdf" / "two_link.urdf")
@@ -34,10 +33,7 @@ def _variant(tmp_path: Path, source: str, name: str | None = None, **changes) ->
     return path
 
 
-def _cli(args, capsys):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
+_cli = cli
 
 
 # ---------------------------------------------------------------- pieces

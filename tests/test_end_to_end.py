@@ -11,10 +11,8 @@ import re
 import numpy as np
 import pytest
 import yaml
-from reference import ROOT, SCENARIOS
+from reference import ROOT, SCENARIOS, cli
 from reference_law import continuous_loop, read_scenario
-
-from blf_pin.cli import main
 
 README = (ROOT / "README.md").read_text(encoding="utf-8")
 URDF = str(ROOT / "urdf" / "two_link.urdf")
@@ -27,10 +25,7 @@ def _write(tmp_path, data: dict, name: str = "scenario.yaml"):
     return path
 
 
-def _cli(args, capsys):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
+_cli = cli
 
 
 # ---------------------------------------------------------------- the observer

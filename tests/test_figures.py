@@ -10,22 +10,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
-from reference import ROOT, SCENARIOS
+from reference import ROOT, SCENARIOS, shipped
 
 from blf_pin import load_scenario, plots
-from blf_pin.scenario import read_yaml, scenario_from_dict
 from blf_pin.simulate import run
 
 
 def _case2(**changes):
-    data = read_yaml(SCENARIOS / "paper_case2.yaml")
-    for key, value in changes.items():
-        *parents, last = key.split("__")
-        target = data
-        for p in parents:
-            target = target[p]
-        target[last] = value
-    return scenario_from_dict(data, base_dir=SCENARIOS)
+    return shipped("paper_case2", **changes)
 
 
 @pytest.fixture(scope="module")

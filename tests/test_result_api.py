@@ -9,24 +9,14 @@ import warnings
 
 import numpy as np
 import pytest
-from reference import SCENARIOS
+from reference import SCENARIOS, shipped
 
 import blf_pin
 from blf_pin import BlfError, BlfWarning, ConstraintBreach, Interrupted, MissingDependency
 from blf_pin.cli import main
-from blf_pin.scenario import read_yaml, scenario_from_dict
+from blf_pin.scenario import read_yaml
 
-
-def _case(name: str = "paper_case2", **changes):
-    """A shipped scenario with top-level or one-level-deep changes ("controller.K2": 40)."""
-    data = read_yaml(SCENARIOS / f"{name}.yaml")
-    for key, value in changes.items():
-        *parents, last = key.split("__")
-        target = data
-        for p in parents:
-            target = target[p]
-        target[last] = value
-    return scenario_from_dict(data, base_dir=SCENARIOS)
+_case = shipped
 
 
 def _stop_at(t_stop: float):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from reference import ROOT, SCENARIOS
+from reference import ROOT, SCENARIOS, cli
 
 from blf_pin.cli import main
 from blf_pin.overrides import apply_overrides
@@ -47,10 +47,7 @@ def _sweep_file(tmp_path: Path, vary: dict, name="s.yaml", **top) -> Path:
     return path
 
 
-def _cli(args, capsys):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
+_cli = cli
 
 
 def _without_wall_time(rows):
